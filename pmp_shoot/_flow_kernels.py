@@ -1,0 +1,502 @@
+# ruff: noqa: F821
+"""Template of the compiled state-costate integrator (numba), with switching events.
+
+This file is not imported on its own: `pmp_shoot.hamiltonian.compile_system` appends it to the
+generated kernels of a model (``field``, ``field_jac``, ``field_du``, ``switching``,
+``switching_grad``, ``control_bounds``, ``special_control``, ``special_control_grad`` and the sizes
+``NY``, ``NU``), so that the integrator reaches them as globals of one cached module.
+
+The integrator is Dormand-Prince 8(5,3) (Hairer's DOP853, coefficients from SciPy) with its 7th
+order dense output, applied to the augmented system
+
+    z = (y, Phi),   y' = F(y, u(y)),   Phi' = dF/dy . Phi      (variational equations)
+
+with one error norm over y and Phi, so that the variational part has its own error control.
+On bang arcs u_i = hi_i if sigma_i > 0 else lo_i.  A switch of u_i is a zero of phi_i with a sign
+change against sigma_i; it is searched for on the dense output at ``nsamp`` points of every step (so
+that two zeros inside one step are not missed), bracketed, located by the Illinois method on the
+interpolant, then hit exactly by an RK step of the right length refined by Newton on
+phi_i(y(t_s)) = 0.  At the switch Phi jumps by the saltation matrix
+
+    Phi+ = (Id + (F+ - F-) grad(phi_i)^T / (grad(phi_i) . F-)) Phi-.
+
+Switches of several controls closer than ``sim_tol`` are one simultaneous switch, applied in the
+order of their located times.  Too many switches, or switches piling up in a vanishing interval,
+stop the integration with STATUS_CHATTERING instead of looping.
+"""
+import numpy as _np
+from numba import njit as _njit
+
+from pmp_shoot import _dop853_coefficients as _dc
+
+_RK_A = _np.ascontiguousarray(_dc.A)
+_RK_B = _np.ascontiguousarray(_dc.B)
+_RK_C = _np.ascontiguousarray(_dc.C)
+_RK_E3 = _np.ascontiguousarray(_dc.E3)
+_RK_E5 = _np.ascontiguousarray(_dc.E5)
+_RK_D = _np.ascontiguousarray(_dc.D)
+_RK_NS = 12
+
+STATUS_OK = 0
+STATUS_CHATTERING = 1
+STATUS_STEP_TOO_SMALL = 2
+STATUS_MAX_STEPS = 3
+STATUS_NONFINITE = 4
+
+_MAX_STEPS = 200000
+_PILEUP = 12          # this many consecutive switches closer than _PILEUP_DT: chattering
+
+
+@_njit(cache=True)
+def set_controls(y, p, sigma, mode, lo, hi, u):
+    """Control values: bang by sigma (mode 0) or a generated feedback law (mode 1)."""
+    for i in range(NU):
+        if mode[i] == 0:
+            u[i] = hi[i] if sigma[i] > 0 else lo[i]
+        else:
+            u[i] = special_control(i, y, p)
+
+
+@_njit(cache=True)
+def aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    """Right-hand side of the augmented system (y, Phi), Phi stored row-major NY x ncol."""
+    set_controls(z, p, sigma, mode, lo, hi, u)
+    field(z, u, p, out)
+    if ncol == 0:
+        return
+    field_jac(z, u, p, J)
+    special = False
+    for i in range(NU):
+        if mode[i] != 0:
+            special = True
+    if special:
+        field_du(z, p, Bu)
+        for i in range(NU):
+            if mode[i] != 0:
+                special_control_grad(i, z, p, du)
+                for r in range(NY):
+                    b = Bu[r, i]
+                    if b != 0.0:
+                        for c in range(NY):
+                            J[r, c] += b * du[c]
+    for r in range(NY):
+        for c in range(ncol):
+            out[NY + r * ncol + c] = 0.0
+        for k in range(NY):
+            jrk = J[r, k]
+            if jrk != 0.0:
+                base = NY + k * ncol
+                for c in range(ncol):
+                    out[NY + r * ncol + c] += jrk * z[base + c]
+
+
+@_njit(cache=True)
+def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew):
+    """One DOP853 step from z (with derivative f0): znew and stages K[0..12]."""
+    for j in range(nz):
+        K[0, j] = f0[j]
+    for s in range(1, _RK_NS):
+        for j in range(nz):
+            acc = 0.0
+            for q in range(s):
+                acc += _RK_A[s, q] * K[q, j]
+            tmp[j] = z[j] + h * acc
+        aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
+    for j in range(nz):
+        acc = 0.0
+        for q in range(_RK_NS):
+            acc += _RK_B[q] * K[q, j]
+        znew[j] = z[j] + h * acc
+    aug_rhs(znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[_RK_NS])
+
+
+@_njit(cache=True)
+def _error_norm(z, znew, K, h, nz, rtol, atol):
+    """DOP853's combined 5th/3rd order error estimate in the RMS norm over all of z."""
+    e5 = 0.0
+    e3 = 0.0
+    for j in range(nz):
+        sc = atol + rtol * max(abs(z[j]), abs(znew[j]))
+        a5 = 0.0
+        a3 = 0.0
+        for q in range(_RK_NS + 1):
+            a5 += _RK_E5[q] * K[q, j]
+            a3 += _RK_E3[q] * K[q, j]
+        a5 /= sc
+        a3 /= sc
+        e5 += a5 * a5
+        e3 += a3 * a3
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * nz)
+
+
+@_njit(cache=True)
+def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
+    """Coefficients of the 7th order interpolant of the y part over the last step."""
+    for s in range(_RK_NS + 1, 16):
+        for j in range(NY):
+            acc = 0.0
+            for q in range(s):
+                acc += _RK_A[s, q] * K[q, j]
+            tmp[j] = z[j] + h * acc
+        set_controls(tmp, p, sigma, mode, lo, hi, u)
+        field(tmp, u, p, K[s])
+    for j in range(NY):
+        dy = znew[j] - z[j]
+        Fd[0, j] = dy
+        Fd[1, j] = h * f0[j] - dy
+        Fd[2, j] = 2.0 * dy - h * (K[_RK_NS, j] + f0[j])
+        for r in range(4):
+            acc = 0.0
+            for q in range(16):
+                acc += _RK_D[r, q] * K[q, j]
+            Fd[3 + r, j] = h * acc
+
+
+@_njit(cache=True)
+def _dense_eval(z, Fd, x, out):
+    """y at the fraction x of the last step, from the interpolant."""
+    for j in range(NY):
+        acc = 0.0
+        for i in range(7):
+            acc += Fd[6 - i, j]
+            if i % 2 == 0:
+                acc *= x
+            else:
+                acc *= 1.0 - x
+        out[j] = z[j] + acc
+
+
+@_njit(cache=True)
+def _phi_at(z, Fd, x, p, idx, ytmp, phitmp):
+    _dense_eval(z, Fd, x, ytmp)
+    switching(ytmp, p, phitmp)
+    return phitmp[idx]
+
+
+@_njit(cache=True)
+def _locate(z, Fd, xa, ga, xb, gb, p, idx, ytmp, phitmp):
+    """Zero of phi_idx on the interpolant in [xa, xb] (Illinois regula falsi)."""
+    if ga == 0.0:
+        return xa
+    if ga * gb > 0.0:
+        return xa
+    side = 0
+    x = xa
+    for _ in range(100):
+        x = (xa * gb - xb * ga) / (gb - ga)
+        if not (xa < x < xb):
+            x = 0.5 * (xa + xb)
+        g = _phi_at(z, Fd, x, p, idx, ytmp, phitmp)
+        if g == 0.0 or (xb - xa) < 1e-16:
+            return x
+        if g * gb > 0.0:
+            xb, gb = x, g
+            if side == -1:
+                ga *= 0.5
+            side = -1
+        else:
+            xa, ga = x, g
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        if xb - xa < 4e-16 * max(1.0, abs(xa)):
+            break
+    return x
+
+
+@_njit(cache=True)
+def _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu, du,
+                  tmp, f1):
+    """Hairer's starting step size (as in scipy.integrate._ivp.common.select_initial_step)."""
+    d0 = 0.0
+    d1 = 0.0
+    for j in range(nz):
+        sc = atol + rtol * abs(z[j])
+        d0 += (z[j] / sc) ** 2
+        d1 += (f0[j] / sc) ** 2
+    d0 = np.sqrt(d0 / nz)
+    d1 = np.sqrt(d1 / nz)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, t1 - t0, hmax)
+    for j in range(nz):
+        tmp[j] = z[j] + h0 * f0[j]
+    aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f1)
+    d2 = 0.0
+    for j in range(nz):
+        sc = atol + rtol * abs(z[j])
+        d2 += ((f1[j] - f0[j]) / sc) ** 2
+    d2 = np.sqrt(d2 / nz) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    return min(100.0 * h0, h1, t1 - t0, hmax)
+
+
+@_njit(cache=True)
+def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events, sim_tol, nsamp,
+         t_eval):
+    """Integrate the augmented state-costate system from t0 to t1 with switching events.
+
+    Arguments: z0 = (y0, Phi0 row-major NY x ncol); sigma0 the initial signs of the bang controls
+    (0: take the sign of phi_i(y0)); mode per control (0 bang, 1 feedback law); detect per control
+    (look for switches of u_i); t_eval sorted times at which to record y.
+
+    Returns (status, t_end, z_end, nsteps, nreject, nev, ev_t, ev_i, ev_slope, ev_group, sigma_end,
+    y_eval, n_eval_filled, sigma_start).
+    """
+    nz = NY + NY * ncol
+    z = z0.copy()
+    znew = _np.empty(nz)
+    tmp = _np.empty(nz)
+    f0 = _np.empty(nz)
+    f1 = _np.empty(nz)
+    K = _np.empty((16, nz))
+    Fd = _np.empty((7, NY))
+    u = _np.empty(NU)
+    J = _np.empty((NY, NY))
+    Bu = _np.empty((NY, NU))
+    du = _np.empty(NY)
+    lo = _np.empty(NU)
+    hi = _np.empty(NU)
+    phi = _np.empty(NU)
+    phis = _np.empty((nsamp + 1, NU))
+    gradphi = _np.empty((NU, NY))
+    ytmp = _np.empty(NY)
+    phitmp = _np.empty(NU)
+    fm = _np.empty(NY)
+    fp = _np.empty(NY)
+    roots = _np.empty(NU)
+    ev_t = _np.empty(max_events)
+    ev_i = _np.empty(max_events, dtype=_np.int64)
+    ev_slope = _np.empty(max_events)
+    ev_group = _np.empty(max_events, dtype=_np.int64)
+    n_eval = t_eval.shape[0]
+    y_eval = _np.full((n_eval, NY), _np.nan)
+    k_eval = 0
+    while k_eval < n_eval and t_eval[k_eval] < t0:
+        k_eval += 1
+    control_bounds(p, lo, hi)
+    sigma = sigma0.copy()
+    switching(z, p, phi)
+    for i in range(NU):
+        if sigma[i] == 0:
+            sigma[i] = 1 if phi[i] >= 0.0 else -1
+    sigma_start = sigma.copy()
+    nev = 0
+    ngroup = 0
+    pileup = 0
+    status = STATUS_OK
+    t = t0
+    if k_eval < n_eval and t_eval[k_eval] == t0:
+        for j in range(NY):
+            y_eval[k_eval, j] = z[j]
+        k_eval += 1
+    aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f0)
+    if t1 <= t0:
+        return (status, t, z, 0, 0, nev, ev_t[:0], ev_i[:0], ev_slope[:0], ev_group[:0], sigma,
+                y_eval, k_eval, sigma_start)
+    h = _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu,
+                      du, tmp, f1)
+    nsteps = 0
+    nreject = 0
+    rejected = False
+    while t < t1:
+        if nsteps + nreject > _MAX_STEPS:
+            status = STATUS_MAX_STEPS
+            break
+        hmin = 1e-14 * max(1.0, abs(t))
+        if h < hmin:
+            status = STATUS_STEP_TOO_SMALL
+            break
+        last = False
+        if h >= hmax:
+            h = hmax
+        if t + h >= t1 or t + 1.000001 * h >= t1:
+            h = t1 - t
+            last = True
+        _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
+        err = _error_norm(z, znew, K, h, nz, rtol, atol)
+        if not (err == err) or not _np.isfinite(znew[0]):
+            # non-finite: shrink, and give up if that does not help
+            h *= 0.2
+            nreject += 1
+            rejected = True
+            if h < hmin:
+                status = STATUS_NONFINITE
+                break
+            continue
+        if err > 1.0:
+            h *= max(0.2, 0.9 * err ** (-1.0 / 8.0))
+            nreject += 1
+            rejected = True
+            continue
+        # accepted candidate: look for switches on the dense output
+        _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
+        xstar = 2.0
+        any_event = False
+        switching(z, p, phis[0])
+        for k in range(1, nsamp + 1):
+            if k == nsamp:
+                switching(znew, p, phis[k])
+            else:
+                _dense_eval(z, Fd, k / nsamp, ytmp)
+                switching(ytmp, p, phis[k])
+        for i in range(NU):
+            roots[i] = 2.0
+            if mode[i] != 0 or not detect[i]:
+                continue
+            for k in range(1, nsamp + 1):
+                if sigma[i] * phis[k, i] < 0.0:
+                    xa = (k - 1) / nsamp
+                    ga = phis[k - 1, i]
+                    if sigma[i] * ga < 0.0:
+                        ga = 0.0   # only at the step's start, just after a switch: noise
+                    roots[i] = _locate(z, Fd, xa, ga, k / nsamp, phis[k, i], p, i, ytmp, phitmp)
+                    any_event = True
+                    break
+            if roots[i] < xstar:
+                xstar = roots[i]
+        if any_event and (t + xstar * h) >= t1 - 1e-13 * max(1.0, abs(t1)):
+            any_event = False      # a switch at the final time changes nothing
+        if not any_event:
+            # plain accepted step
+            while k_eval < n_eval and t_eval[k_eval] <= t + h:
+                _dense_eval(z, Fd, (t_eval[k_eval] - t) / h, ytmp)
+                for j in range(NY):
+                    y_eval[k_eval, j] = ytmp[j]
+                k_eval += 1
+            t = t1 if last else t + h
+            for j in range(nz):
+                z[j] = znew[j]
+                f0[j] = K[_RK_NS, j]
+            nsteps += 1
+            if err == 0.0:
+                fac = 10.0
+            else:
+                fac = min(10.0, 0.9 * err ** (-1.0 / 8.0))
+            if rejected:
+                fac = min(1.0, fac)
+            rejected = False
+            h *= fac
+            continue
+        # --- a switch inside the step: hit it exactly ---------------------------------------
+        first = 0
+        for i in range(NU):
+            if roots[i] == xstar:
+                first = i
+                break
+        hs = xstar * h
+        for _ in range(6):
+            if hs > 0.0:
+                _rk_step(z, f0, hs, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
+            else:
+                for j in range(nz):
+                    znew[j] = z[j]
+                    K[_RK_NS, j] = f0[j]
+            switching(znew, p, phi)
+            switching_grad(znew, p, gradphi)
+            slope = 0.0
+            for j in range(NY):
+                slope += gradphi[first, j] * K[_RK_NS, j]
+            if slope == 0.0:
+                break
+            delta = -phi[first] / slope
+            if abs(delta) <= 2e-16 * max(1.0, abs(t + hs)) or hs + delta < 0.0 or hs + delta > h:
+                break
+            hs += delta
+        if hs > 0.0:
+            _dense_coefficients(z, znew, f0, hs, p, sigma, mode, lo, hi, u, K, tmp, Fd)
+            while k_eval < n_eval and t_eval[k_eval] <= t + hs:
+                _dense_eval(z, Fd, (t_eval[k_eval] - t) / hs, ytmp)
+                for j in range(NY):
+                    y_eval[k_eval, j] = ytmp[j]
+                k_eval += 1
+        ts = t + hs
+        for j in range(nz):
+            z[j] = znew[j]
+        nsteps += 1
+        # other controls about to switch within sim_tol (phi_j ~ 0, moving to the wrong side):
+        # part of the same, simultaneous, switch
+        switching(z, p, phi)
+        for j in range(NU):
+            if mode[j] != 0 or not detect[j] or roots[j] == xstar:
+                continue
+            sl = 0.0
+            for q in range(NY):
+                sl += gradphi[j, q] * K[_RK_NS, q]
+            if sigma[j] * sl < 0.0:
+                tau = -phi[j] / sl
+                if -sim_tol * max(1.0, abs(ts)) <= tau <= sim_tol * max(1.0, abs(ts)):
+                    roots[j] = xstar
+        # group of simultaneous switches, in the order of their located times
+        order = _np.argsort(roots)
+        ngroup += 1
+        switching_grad(z, p, gradphi)
+        for oi in range(NU):
+            i = order[oi]
+            if roots[i] > 1.0 or (roots[i] - xstar) * h > sim_tol * max(1.0, abs(ts)):
+                continue
+            set_controls(z, p, sigma, mode, lo, hi, u)
+            field(z, u, p, fm)
+            slope = 0.0
+            for j in range(NY):
+                slope += gradphi[i, j] * fm[j]
+            sigma[i] = -sigma[i]
+            set_controls(z, p, sigma, mode, lo, hi, u)
+            field(z, u, p, fp)
+            if ncol > 0 and slope != 0.0:
+                for c in range(ncol):
+                    gp = 0.0
+                    for j in range(NY):
+                        gp += gradphi[i, j] * z[NY + j * ncol + c]
+                    fac = gp / slope
+                    for r in range(NY):
+                        z[NY + r * ncol + c] += (fp[r] - fm[r]) * fac
+            if nev < max_events:
+                if nev > 0 and ev_group[nev - 1] != ngroup:
+                    if ts - ev_t[nev - 1] < 1e-9 * max(1.0, abs(ts)):
+                        pileup += 1
+                    else:
+                        pileup = 0
+                ev_t[nev] = ts
+                ev_i[nev] = i
+                ev_slope[nev] = slope
+                ev_group[nev] = ngroup
+            nev += 1
+        t = ts
+        if nev >= max_events or pileup >= _PILEUP:
+            status = STATUS_CHATTERING
+            nev = min(nev, max_events)
+            break
+        aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f0)
+        rejected = False
+    return (status, t, z, nsteps, nreject, nev, ev_t[:nev], ev_i[:nev], ev_slope[:nev],
+            ev_group[:nev], sigma, y_eval, k_eval, sigma_start)
+
+
+@_njit(cache=True)
+def eval_field(y, p, sigma, mode, out):
+    """F(y, u(sigma)) for a plain state-costate vector y."""
+    lo = _np.empty(NU)
+    hi = _np.empty(NU)
+    u = _np.empty(NU)
+    control_bounds(p, lo, hi)
+    set_controls(y, p, sigma, mode, lo, hi, u)
+    field(y, u, p, out)
+
+
+@_njit(cache=True)
+def eval_hamiltonian(y, p, sigma, mode):
+    """H(y, u(sigma)) = lambda . (f + G u)."""
+    lo = _np.empty(NU)
+    hi = _np.empty(NU)
+    u = _np.empty(NU)
+    control_bounds(p, lo, hi)
+    set_controls(y, p, sigma, mode, lo, hi, u)
+    return hamiltonian(y, u, p)

@@ -1,0 +1,68 @@
+"""Subcommands of ``pmp-shoot``; shared option helpers."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got '{text}'")
+    return v
+
+
+def finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got '{text}'") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got '{text}'")
+    return v
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got '{text}'") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got '{text}'")
+    return v
+
+
+def add_model_options(p: argparse.ArgumentParser) -> None:
+    """--model, --inertia, --u3-bound, --param NAME=VALUE (shared by subcommands)."""
+    p.add_argument("--model", default="underwater_vehicle", help="model name (default: %(default)s)")
+    p.add_argument("--inertia", type=float, default=None, metavar="I",
+                   help="moment of inertia I (underwater vehicle; default 2)")
+    p.add_argument("--u3-bound", type=float, default=None, metavar="B",
+                   help="bound |u3| <= B (underwater vehicle; default 1)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="any model parameter, e.g. --param m1=13.2 (repeatable)")
+
+
+def parameter_overrides(args: argparse.Namespace) -> dict[str, float]:
+    """The parameter overrides given on the command line (validated by the model later)."""
+    from ..cli import InputError
+
+    out: dict[str, float] = {}
+    if getattr(args, "inertia", None) is not None:
+        out["I"] = args.inertia
+    if getattr(args, "u3_bound", None) is not None:
+        out["b3"] = args.u3_bound
+    for item in getattr(args, "param", []) or []:
+        if "=" not in item:
+            raise InputError(f"--param expects NAME=VALUE, got '{item}'")
+        k, v = item.split("=", 1)
+        try:
+            out[k.strip()] = float(v)
+        except ValueError:
+            raise InputError(f"--param {k}: expected a number, got '{v}'") from None
+    return out

@@ -1,0 +1,84 @@
+"""``pmp-shoot solve``: shoot from a costate guess to a verified extremal."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from . import add_model_options, parameter_overrides, positive_int
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("solve", help="solve the shooting equations from a guess (default command)",
+                       description="Solve the shooting equations (unknowns lambda(0), t_f) from a "
+                                   "guess and print the extremal as the paper's Table 1.")
+    add_model_options(p)
+    p.add_argument("--guess", metavar="FILE",
+                   help="JSON with costate0 and tf (default: the paper's I = 2 costates, shipped)")
+    p.add_argument("--multiple-shooting", type=positive_int, default=None, metavar="N",
+                   help="multiple shooting with N segments (default: simple, then 5 if needed)")
+    p.add_argument("--tol", type=float, default=1e-10, help="residual tolerance (default 1e-10)")
+    p.add_argument("--json", metavar="OUT", help="write the Extremal as JSON")
+    p.add_argument("--plot", metavar="OUT.png", help="plot controls, switching functions, velocities")
+    p.add_argument("--quiet", action="store_true", help="print only the summary line")
+    p.set_defaults(run=run)
+
+
+def print_extremal(ext, out=sys.stdout) -> None:
+    """The paper's Table 1 layout, then t_f, lambda(0) and the checks."""
+    names = list(ext.switching_times)
+    head = f"{'k':>3} {'xi_k':>14} {'t_k':>14}  " + " ".join(f"{n:>5}" for n in names)
+    print(head, file=out)
+    for k, xi, tk, u in ext.switching_table:
+        print(f"{k:>3} {xi:14.8f} {tk:14.8f}  " + " ".join(f"{v:5.3g}" for v in u), file=out)
+    print(f"t_f = {ext.tf:.10f}", file=out)
+    print("lambda(0) = [" + ", ".join(f"{v:.10g}" for v in ext.costate0) + "]", file=out)
+    print(f"residual |S| = {ext.residual_norm:.2e}   max |H - 1| = {ext.hamiltonian_drift:.2e}   "
+          f"|w(t_f) - w_f| = {ext.terminal_error:.2e}   max-condition violation = "
+          f"{max(ext.maximum_condition, 0.0):.1e}", file=out)
+    sim = [s for s in ext.switches if s.get("simultaneous")]
+    if sim:
+        print("simultaneous switches: " + ", ".join(f"{s['control']} at {s['t']:.10f}" for s in sim),
+              file=out)
+    print(f"method: {ext.method} shooting ({ext.nodes} segment{'s' if ext.nodes > 1 else ''}), "
+          f"{ext.iterations} iterations, {ext.solve_seconds * 1e3:.1f} ms", file=out)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
+    from ..guess import load_guess, shipped
+    from ..integrate import HamiltonianFlow
+    from ..models import get_model
+    from ..shooting import solve
+
+    model = get_model(args.model)
+    overrides = parameter_overrides(args)
+    if not (args.tol > 0 and np.isfinite(args.tol)):
+        raise InputError(f"--tol must be a number > 0, got {args.tol}")
+    if args.guess:
+        guess = load_guess(args.guess, model.n)
+    elif model.name == "underwater_vehicle":
+        guess = load_guess(shipped("underwater_I2_paper.json"), model.n)
+    else:
+        raise InputError(f"model {model.name} has no shipped guess: give --guess FILE")
+    if guess.model and guess.model != model.name:
+        raise InputError(f"guess is for model '{guess.model}', not '{model.name}'")
+    params = dict(guess.parameters)
+    params.update(overrides)
+    flow = HamiltonianFlow(model, params)
+    nodes = args.multiple_shooting or 1
+    ext = solve(model, guess.costate0, guess.tf, flow=flow, nodes=nodes, tol=args.tol,
+                fallback_nodes=None if args.multiple_shooting else 5)
+    if not args.quiet:
+        print_extremal(ext)
+    status = "converged" if ext.converged else "NOT converged"
+    print(f"{status}: {ext.reason}")
+    if args.json:
+        ext.to_json(args.json)
+    if args.plot:
+        from ..plotting import plot_extremal
+
+        plot_extremal(ext, flow, args.plot)
+    return EXIT_OK if ext.converged else EXIT_NOT_CONVERGED

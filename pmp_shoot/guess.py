@@ -1,0 +1,64 @@
+"""Reading shooting guesses: (lambda(0), t_f) and the parameters they were made for.
+
+A guess file is JSON with at least ``costate0`` (n numbers) and ``tf`` (> 0); optionally ``model``
+and ``parameters``.  Any Extremal JSON written by pmp_shoot is a valid guess.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+
+class GuessError(ValueError):
+    """A guess file is missing or malformed (a one-line reason)."""
+
+
+@dataclass
+class Guess:
+    costate0: list[float]
+    tf: float
+    model: str | None = None
+    parameters: dict[str, float] = field(default_factory=dict)
+    source: str = ""
+
+
+def shipped(name: str) -> Path:
+    """Path of a data file shipped with the package (top-level ``data/``)."""
+    return Path(str(resources.files("pmp_shoot.data").joinpath(name)))
+
+
+def load_guess(path: str | Path, n: int | None = None) -> Guess:
+    """Read and validate a guess file; ``n`` is the expected number of costates."""
+    p = Path(path)
+    if not p.is_file():
+        raise GuessError(f"guess file not found: {p}")
+    try:
+        d = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise GuessError(f"guess file {p} is not valid JSON: {exc}") from None
+    if not isinstance(d, dict):
+        raise GuessError(f"guess file {p} must hold a JSON object")
+    for key in ("costate0", "tf"):
+        if key not in d:
+            raise GuessError(f"guess file {p} has no '{key}'")
+    lam = d["costate0"]
+    if not isinstance(lam, list) or not all(isinstance(v, (int, float)) and v is not True
+                                            and v is not False for v in lam):
+        raise GuessError(f"guess file {p}: 'costate0' must be a list of numbers")
+    if n is not None and len(lam) != n:
+        raise GuessError(f"guess file {p}: 'costate0' has {len(lam)} components, the model needs {n}")
+    if not all(math.isfinite(v) for v in lam):
+        raise GuessError(f"guess file {p}: 'costate0' contains NaN or infinite values")
+    tf = d["tf"]
+    if not isinstance(tf, (int, float)) or isinstance(tf, bool) or not math.isfinite(tf):
+        raise GuessError(f"guess file {p}: 'tf' must be a finite number")
+    if tf <= 0:
+        raise GuessError(f"guess file {p}: 'tf' must be > 0, got {tf}")
+    params = d.get("parameters") or {}
+    if not isinstance(params, dict):
+        raise GuessError(f"guess file {p}: 'parameters' must be an object")
+    return Guess([float(v) for v in lam], float(tf), d.get("model"), params, str(p))
