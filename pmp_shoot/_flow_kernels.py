@@ -169,8 +169,23 @@ def _dense_eval(z, Fd, x, out):
 
 
 @_njit(cache=True)
+def _dense_eval_switch(z, Fd, x, out):
+    """Like _dense_eval, but only the entries of y that the switching functions read."""
+    for jj in range(SWITCH_DEPS.shape[0]):
+        j = SWITCH_DEPS[jj]
+        acc = 0.0
+        for i in range(7):
+            acc += Fd[6 - i, j]
+            if i % 2 == 0:
+                acc *= x
+            else:
+                acc *= 1.0 - x
+        out[j] = z[j] + acc
+
+
+@_njit(cache=True)
 def _phi_at(z, Fd, x, p, idx, ytmp, phitmp):
-    _dense_eval(z, Fd, x, ytmp)
+    _dense_eval_switch(z, Fd, x, ytmp)
     switching(ytmp, p, phitmp)
     return phitmp[idx]
 
@@ -204,6 +219,72 @@ def _locate(z, Fd, xa, ga, xb, gb, p, idx, ytmp, phitmp):
         if xb - xa < 4e-16 * max(1.0, abs(xa)):
             break
     return x
+
+
+@_njit(cache=True)
+def _golden_min(z, Fd, xa, xb, sg, p, idx, ytmp, phitmp):
+    """Minimizer and minimum of sg * phi_idx on the interpolant over [xa, xb] (golden section)."""
+    gr = 0.6180339887498949
+    c = xb - gr * (xb - xa)
+    d = xa + gr * (xb - xa)
+    fc = sg * _phi_at(z, Fd, c, p, idx, ytmp, phitmp)
+    fd = sg * _phi_at(z, Fd, d, p, idx, ytmp, phitmp)
+    for _ in range(80):
+        if fc < 0.0 or fd < 0.0 or (xb - xa) < 1e-10:
+            break
+        if fc < fd:
+            xb, d, fd = d, c, fc
+            c = xb - gr * (xb - xa)
+            fc = sg * _phi_at(z, Fd, c, p, idx, ytmp, phitmp)
+        else:
+            xa, c, fc = c, d, fd
+            d = xa + gr * (xb - xa)
+            fd = sg * _phi_at(z, Fd, d, p, idx, ytmp, phitmp)
+    if fc < fd:
+        return c, fc
+    return d, fd
+
+
+@_njit(cache=True)
+def _hidden_pair(z, znew, Fd, f0, K, phis, sg, nsamp, p, idx, gradphi, ytmp, phitmp):
+    """First zero of a pair of zeros of phi_idx hidden between two samples (2.0 if none).
+
+    Candidates are the samples where sg * phi has a local minimum, and the step's start if it
+    decreases there but has risen again at the first sample (slopes from the stage derivatives).
+    """
+    has_min = False
+    for k in range(1, nsamp):
+        if sg * phis[k, idx] <= sg * phis[k - 1, idx] and sg * phis[k, idx] <= sg * phis[k + 1, idx]:
+            has_min = True
+    if not has_min and not sg * phis[1, idx] > sg * phis[0, idx]:
+        return 2.0
+    switching_grad(z, p, gradphi)
+    d0 = 0.0
+    for j in range(NY):
+        d0 += gradphi[idx, j] * f0[j]
+    switching_grad(znew, p, gradphi)
+    d1 = 0.0
+    for j in range(NY):
+        d1 += gradphi[idx, j] * K[_RK_NS, j]
+    for k in range(0, nsamp):
+        v = sg * phis[k, idx]
+        if k == 0:
+            cand = sg * d0 < 0.0 and sg * phis[1, idx] > v
+        else:
+            cand = v <= sg * phis[k - 1, idx] and v <= sg * phis[k + 1, idx]
+        if k == nsamp - 1 and sg * d1 < 0.0:
+            cand = False      # still decreasing at the step's end: the next step sees the dip
+        if not cand:
+            continue
+        xa = max(k - 1, 0) / nsamp
+        xb = min(k + 1, nsamp) / nsamp
+        xm, fm = _golden_min(z, Fd, xa, xb, sg, p, idx, ytmp, phitmp)
+        if fm < 0.0:
+            ga = phis[max(k - 1, 0), idx]
+            if sg * ga < 0.0:
+                ga = 0.0
+            return _locate(z, Fd, xa, ga, xm, sg * fm, p, idx, ytmp, phitmp)
+    return 2.0
 
 
 @_njit(cache=True)
@@ -267,7 +348,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     phi = _np.empty(NU)
     phis = _np.empty((nsamp + 1, NU))
     gradphi = _np.empty((NU, NY))
-    ytmp = _np.empty(NY)
+    ytmp = z0[:NY].copy()
     phitmp = _np.empty(NU)
     fm = _np.empty(NY)
     fp = _np.empty(NY)
@@ -345,7 +426,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             if k == nsamp:
                 switching(znew, p, phis[k])
             else:
-                _dense_eval(z, Fd, k / nsamp, ytmp)
+                _dense_eval_switch(z, Fd, k / nsamp, ytmp)
                 switching(ytmp, p, phis[k])
         for i in range(NU):
             roots[i] = 2.0
@@ -360,6 +441,13 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                     roots[i] = _locate(z, Fd, xa, ga, k / nsamp, phis[k, i], p, i, ytmp, phitmp)
                     any_event = True
                     break
+            if roots[i] > 1.0:
+                # no sign change at the samples: a dip of sigma*phi between samples can still
+                # hide two zeros (a short arc); minimize it on the interpolant where it dips
+                roots[i] = _hidden_pair(z, znew, Fd, f0, K, phis, sigma[i], nsamp, p, i, gradphi,
+                                        ytmp, phitmp)
+                if roots[i] <= 1.0:
+                    any_event = True
             if roots[i] < xstar:
                 xstar = roots[i]
         if any_event and (t + xstar * h) >= t1 - 1e-13 * max(1.0, abs(t1)):
@@ -500,3 +588,16 @@ def eval_hamiltonian(y, p, sigma, mode):
     control_bounds(p, lo, hi)
     set_controls(y, p, sigma, mode, lo, hi, u)
     return hamiltonian(y, u, p)
+
+
+@_njit(cache=True)
+def grid_values(Y, p, S, mode, H, PHI):
+    """H and the switching functions at the rows of Y, with the bang signs S (one row each)."""
+    lo = _np.empty(NU)
+    hi = _np.empty(NU)
+    u = _np.empty(NU)
+    control_bounds(p, lo, hi)
+    for k in range(Y.shape[0]):
+        set_controls(Y[k], p, S[k], mode, lo, hi, u)
+        H[k] = hamiltonian(Y[k], u, p)
+        switching(Y[k], p, PHI[k])

@@ -150,6 +150,7 @@ def trajectory(flow: HamiltonianFlow, costate0, tf: float, npoints: int = 2001,
     ok, msg = True, "ok"
     end = y_start
     group_offset = 0
+    sigma_prev = None
     for k in range(len(fr) - 1):
         ta, tb = fr[k] * tf, fr[k + 1] * tf
         mask = (t >= ta) & ((t < tb) | (k == len(fr) - 2))
@@ -210,19 +211,18 @@ def necessary_conditions(flow: HamiltonianFlow, costate0, tf: float, npoints: in
     """
     tr = trajectory(flow, costate0, tf, npoints, nodes, fractions)
     arcs = arcs_from_switches(flow, tr.sigma_start, tr.switches, tf)
-    H = []
-    worst = -np.inf
-    for ti, yi in zip(tr.t, tr.y):
-        if not np.all(np.isfinite(yi)):
-            continue
-        arc = next((a for a in arcs if a.t0 <= ti <= a.t1), arcs[-1])
-        u = np.array(arc.u)
-        sigma = np.where(u == flow.hi, 1, -1)
-        H.append(flow.hamiltonian(yi, sigma=sigma))
-        phi = flow.switching(yi)
-        viol = np.where(u == flow.hi, -phi, phi)
-        worst = max(worst, float(np.max(viol)))
-    drift = float(np.max(np.abs(np.array(H) - 1.0))) if H else float("inf")
+    ok = np.all(np.isfinite(tr.y), axis=1)
+    t, Y = tr.t[ok], tr.y[ok]
+    U = np.empty((len(t), flow.m))
+    ends = np.array([a.t1 for a in arcs])
+    idx = np.minimum(np.searchsorted(ends, t, side="left"), len(arcs) - 1)
+    for k, a in enumerate(arcs):
+        U[idx == k] = a.u
+    S = np.where(U == flow.hi, 1, -1)
+    H, PHI = flow.grid_values(Y, S)
+    viol = np.where(U == flow.hi, -PHI, PHI)
+    worst = float(np.max(viol)) if len(viol) else float("inf")
+    drift = float(np.max(np.abs(H - 1.0))) if len(H) else float("inf")
     term = float(np.linalg.norm(tr.end[:flow.n] - flow.wf)) if tr.ok else float("inf")
     return {"trajectory": tr, "arcs": arcs, "hamiltonian_drift": drift, "terminal_error": term,
             "continuity_defect": tr.continuity_defect, "maximum_condition": worst}

@@ -27,8 +27,18 @@ class Guess:
 
 
 def shipped(name: str) -> Path:
-    """Path of a data file shipped with the package (top-level ``data/``)."""
-    return Path(str(resources.files("pmp_shoot.data").joinpath(name)))
+    """Path of a data file shipped with the package (top-level ``data/``).
+
+    Installed, ``data/`` is the package ``pmp_shoot.data``; in a source checkout run without
+    installing (e.g. tests importing the tree), it is the repository's ``data/`` folder.
+    """
+    try:
+        path = Path(str(resources.files("pmp_shoot.data").joinpath(name)))
+        if path.exists():
+            return path
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parent.parent / "data" / name
 
 
 def load_guess(path: str | Path, n: int | None = None) -> Guess:

@@ -21,7 +21,7 @@ import os
 import sys
 import threading
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 from types import ModuleType
 
@@ -80,7 +80,7 @@ class HamiltonianSystem:
         return sp.expand(sum(sp.diff(expr, yi) * fi for yi, fi in zip(self.y, field)))
 
 
-@lru_cache(maxsize=None)
+@cache
 def derive(model: ControlAffineModel) -> HamiltonianSystem:
     """The Hamiltonian system of ``model`` (the paper's H, (1)-(6) and switching functions)."""
     w = tuple(model.states)
@@ -151,7 +151,10 @@ def generate_kernels(system: HamiltonianSystem,
     J = system.field_jacobian()
     B = system.field_control_jacobian()
     G = system.switching_gradients()
-    parts = [f"NX = {model.n}\nNY = {ny}\nNU = {m}\nNP = {len(model.parameters)}\n\n\n"]
+    deps = sorted({i for i, yi in enumerate(system.y)
+                   if any(sp.sympify(phi).has(yi) for phi in system.switching_functions)})
+    parts = [f"NX = {model.n}\nNY = {ny}\nNU = {m}\nNP = {len(model.parameters)}\n"
+             f"SWITCH_DEPS = np.array({deps or [0]}, dtype=np.int64)  # y entries the phi_i read\n\n\n"]
     parts.append(_function("field", "y, u, p, out", [(f"out[{i}]", F[i]) for i in range(ny)], mp,
                            "State-costate vector field F(y, u) = (dH/dlambda, -dH/dw)."))
     parts.append(_function("field_jac", "y, u, p, out",
@@ -175,11 +178,13 @@ def generate_kernels(system: HamiltonianSystem,
                            mp, "Numeric control bounds lo_i <= u_i <= hi_i."))
     # special (feedback) controls: value and gradient
     special = special_controls or {}
-    text = "@njit(cache=True)\ndef special_control(i, y, p):\n    \"\"\"Feedback law u_i(y, p) of a control in MODE_SPECIAL (nan if none).\"\"\"\n"
+    text = ("@njit(cache=True)\ndef special_control(i, y, p):\n"
+            "    \"\"\"Feedback law u_i(y, p) of a control in MODE_SPECIAL (nan if none).\"\"\"\n")
     for i, expr in special.items():
         text += f"    if i == {i}:\n" + _body([("v", expr)], mp, indent="        ") + "        return v\n"
     text += "    return np.nan\n\n\n"
-    text += "@njit(cache=True)\ndef special_control_grad(i, y, p, out):\n    \"\"\"Gradient d u_i / dy of a MODE_SPECIAL control (nan if none).\"\"\"\n"
+    text += ("@njit(cache=True)\ndef special_control_grad(i, y, p, out):\n"
+             "    \"\"\"Gradient d u_i / dy of a MODE_SPECIAL control (nan if none).\"\"\"\n")
     for i, expr in special.items():
         grad = [sp.diff(expr, yi) for yi in system.y]
         text += f"    if i == {i}:\n" + _body([(f"out[{j}]", grad[j]) for j in range(ny)], mp,
@@ -225,15 +230,19 @@ def compile_system(model: ControlAffineModel, special_controls: dict[int, sp.Exp
     import numba
 
     template = (Path(__file__).with_name("_flow_kernels.py")).read_text()
-    kernels = generate_kernels(derive(model), special_controls, extra_functions)
-    key = hashlib.sha256((kernels + template + numba.__version__).encode()).hexdigest()[:16]
+    generator = Path(__file__).read_text()
+    special_text = repr(sorted((int(k), sp.srepr(v)) for k, v in (special_controls or {}).items()))
+    key = hashlib.sha256("\n".join([model.fingerprint(), special_text, extra_functions, template,
+                                     generator, numba.__version__]).encode()).hexdigest()[:16]
     modname = f"pmp_shoot_gen_{model.name}{('_' + tag) if tag else ''}_{key}"
     with _LOCK:
         if modname in _LOADED:
             return _LOADED[modname]
         path = cache_dir() / f"{modname}.py"
-        source = _HEADER.format(name=model.name, key=key) + kernels + "\n" + template
-        if not path.exists() or path.read_text() != source:
+        if not path.exists():
+            # the sympy derivation runs only when the module is not cached yet
+            kernels = generate_kernels(derive(model), special_controls, extra_functions)
+            source = _HEADER.format(name=model.name, key=key) + kernels + "\n" + template
             tmp = path.with_suffix(f".tmp{os.getpid()}")
             tmp.write_text(source)
             os.replace(tmp, path)

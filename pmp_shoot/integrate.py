@@ -83,11 +83,10 @@ class HamiltonianFlow:
 
     def __init__(self, model: ControlAffineModel, parameters: Mapping[str, float] | None = None, *,
                  rtol: float = 1e-12, atol: float = 1e-12, hmax: float = 0.25,
-                 max_switches: int = 400, sim_tol: float = 1e-11, nsamp: int = 16,
+                 max_switches: int = 400, sim_tol: float = 1e-11, nsamp: int = 8,
                  special_controls: dict | None = None, extra_functions: str = "",
                  tag: str = "") -> None:
         self.model = model
-        self.system = derive(model)
         self.values = model.parameter_values(parameters)
         self.p = np.array(model.parameter_vector(self.values), dtype=float)
         self.kernels = compile_system(model, special_controls, extra_functions, tag)
@@ -97,6 +96,11 @@ class HamiltonianFlow:
         self.ny = 2 * model.n
         self.w0, self.wf = (np.array(v) for v in model.boundary_states(self.values))
         self.lo, self.hi = (np.array(v) for v in model.bounds(self.values))
+
+    @property
+    def system(self):
+        """The symbolic Hamiltonian system (derived on first use)."""
+        return derive(self.model)
 
     def with_parameters(self, parameters: Mapping[str, float]) -> HamiltonianFlow:
         """The same flow (same compiled kernels and options) at other parameter values."""
@@ -148,6 +152,16 @@ class HamiltonianFlow:
         y = np.ascontiguousarray(y, dtype=float)
         self.kernels.eval_field(y, self.p, self._sigma(y, sigma), self._mode(mode), out)
         return out
+
+    def grid_values(self, Y: np.ndarray, S: np.ndarray,
+                    mode: Sequence[int] | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """H and phi at each row of Y (2n wide) with bang signs S (m wide), in one compiled call."""
+        Y = np.ascontiguousarray(Y, dtype=float)
+        S = np.ascontiguousarray(S, dtype=np.int64)
+        H = np.empty(len(Y))
+        PHI = np.empty((len(Y), self.m))
+        self.kernels.grid_values(Y, self.p, S, self._mode(mode), H, PHI)
+        return H, PHI
 
     def field_jacobian(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.empty((self.ny, self.ny))

@@ -125,7 +125,7 @@ class ControlAffineModel:
             if reason:
                 raise ModelError(reason)
         for i, name in enumerate(self.controls):
-            lo, hi = (float(e.subs(self._subs(values))) for e in (self.lower[i], self.upper[i]))
+            lo, hi = (float(sp.sympify(e).subs(self._subs(values))) for e in (self.lower[i], self.upper[i]))
             if not lo < hi:
                 raise ModelError(f"bounds of {name} must satisfy lower < upper, got [{lo}, {hi}]")
         return values

@@ -19,6 +19,7 @@ reported result (reason and residual history), never an exception.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -129,12 +130,14 @@ class NewtonReport:
     seconds: float
 
 
-def newton(shoot: ShootingFunction, z0: np.ndarray, *, tol: float = 1e-10, max_nfev: int = 200,
-           polish: int = 6) -> NewtonReport:
+def newton(shoot: ShootingFunction, z0: np.ndarray, *, tol: float = 1e-10, max_nfev: int = 300,
+           polish: int = 6, method: str = "dogbox") -> NewtonReport:
     """Globalized Newton for S(z) = 0 with the exact Jacobian.
 
-    Levenberg-Marquardt (MINPACK, via scipy.optimize.least_squares) from z0, then up to
-    ``polish`` full Newton steps (scipy.linalg.solve) kept while they reduce |S|.
+    A trust-region method of scipy.optimize.least_squares (``method``: "dogbox" by default, which
+    took the fewest evaluations on the vehicle's ill-conditioned simple shooting; "trf", "lm")
+    from z0, then up to ``polish`` full Newton steps (scipy.linalg.solve) kept while they reduce
+    |S|.  Every evaluated |S| is recorded in the history.
     """
     start = time.perf_counter()
     history: list[float] = []
@@ -171,8 +174,8 @@ def newton(shoot: ShootingFunction, z0: np.ndarray, *, tol: float = 1e-10, max_n
     history.append(float(np.linalg.norm(r0)))
     iterations = 0
     if history[-1] > tol:
-        sol = scipy.optimize.least_squares(fun, z, jac=jac, method="lm", xtol=1e-15, ftol=1e-15,
-                                           gtol=1e-15, max_nfev=max_nfev, x_scale="jac")
+        sol = scipy.optimize.least_squares(fun, z, jac=jac, method=method, xtol=1e-15, ftol=1e-15,
+                                           gtol=1e-15, max_nfev=max_nfev, x_scale=1.0)
         z = sol.x
         iterations = int(sol.nfev)
         reason = sol.message
@@ -194,7 +197,9 @@ def newton(shoot: ShootingFunction, z0: np.ndarray, *, tol: float = 1e-10, max_n
         if nr < 1e-13:
             break
         try:
-            step = scipy.linalg.solve(J, r)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                step = scipy.linalg.solve(J, r)
         except (scipy.linalg.LinAlgError, ValueError):
             reason = "singular Jacobian while polishing"
             break
@@ -221,14 +226,16 @@ def _safe(evaluate, z) -> bool:
 
 
 def solve(model: ControlAffineModel, costate0: Sequence[float], tf: float, *,
-          parameters: Mapping[str, float] | None = None, nodes: int = 1, tol: float = 1e-10,
-          flow: HamiltonianFlow | None = None, max_nfev: int = 200,
-          fallback_nodes: int | None = 5) -> Extremal:
+          parameters: Mapping[str, float] | None = None, nodes: int = 3, tol: float = 1e-10,
+          flow: HamiltonianFlow | None = None, max_nfev: int = 300,
+          fallback_nodes: int | None = 5, method: str = "dogbox") -> Extremal:
     """Solve the shooting equations from a guess (lambda(0), t_f) and return the Extremal.
 
-    ``nodes`` > 1 uses multiple shooting with equally spaced nodes.  If simple shooting does not
-    converge and ``fallback_nodes`` is set, multiple shooting with that many nodes is tried from
-    the same guess and the better result is kept (both attempts are recorded in the report).
+    ``nodes`` is the number of shooting segments, equally spaced in t/t_f (1: simple shooting).
+    The default 3 keeps the integration errors that simple shooting amplifies by the condition
+    number of the vehicle's problem (~1e7) near 1e-12.  If the solve does not converge and
+    ``fallback_nodes`` is set, that many segments are tried from the same guess and the better
+    result is kept (both attempts are recorded in the Extremal).
     """
     fl = flow if flow is not None else HamiltonianFlow(model, parameters)
     costate0 = np.asarray(costate0, float)
@@ -243,7 +250,7 @@ def solve(model: ControlAffineModel, costate0: Sequence[float], tf: float, *,
             attempts.append((N, NewtonReport(False, str(exc), np.r_[costate0, tf], np.inf, [], 0,
                                              0, np.nan, 0.0)))
             continue
-        report = newton(shoot, z0, tol=tol, max_nfev=max_nfev)
+        report = newton(shoot, z0, tol=tol, max_nfev=max_nfev, method=method)
         attempts.append((N, report))
         if report.converged:
             break

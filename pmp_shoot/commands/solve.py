@@ -18,7 +18,8 @@ def add_parser(sub) -> None:
     p.add_argument("--guess", metavar="FILE",
                    help="JSON with costate0 and tf (default: the paper's I = 2 costates, shipped)")
     p.add_argument("--multiple-shooting", type=positive_int, default=None, metavar="N",
-                   help="multiple shooting with N segments (default: simple, then 5 if needed)")
+                   help="number of shooting segments (1 = simple shooting; default 3, then 5 if "
+                        "needed: simple shooting amplifies integration errors ~1e7 here)")
     p.add_argument("--tol", type=float, default=1e-10, help="residual tolerance (default 1e-10)")
     p.add_argument("--json", metavar="OUT", help="write the Extremal as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="plot controls, switching functions, velocities")
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     params = dict(guess.parameters)
     params.update(overrides)
     flow = HamiltonianFlow(model, params)
-    nodes = args.multiple_shooting or 1
+    nodes = args.multiple_shooting or 3
     ext = solve(model, guess.costate0, guess.tf, flow=flow, nodes=nodes, tol=args.tol,
                 fallback_nodes=None if args.multiple_shooting else 5)
     if not args.quiet:

@@ -1,0 +1,1 @@
+"""pmp_shoot test suite."""
