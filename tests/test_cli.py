@@ -76,3 +76,22 @@ def test_not_converged_exit_1(tmp_path, capsys):
 def test_console_entry_point_process():
     r = run("solve", "--inertia", "nan")
     assert r.returncode == 2 and "must be finite" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_second_process_loads_compiled_kernels_from_disk(tmp_path):
+    """numba's on-disk cache of the generated module is used by a later process (no recompile)."""
+    import os
+
+    env = dict(os.environ, PMP_SHOOT_CACHE=str(tmp_path / "cache"), NUMBA_DEBUG_CACHE="1")
+    code = ("from pmp_shoot.models import DOUBLE_INTEGRATOR as M\n"
+            "from pmp_shoot.integrate import HamiltonianFlow\n"
+            "r = HamiltonianFlow(M)([-1.0, 0.0, 1.0, 1.0], 0.0, 2.0)\n"
+            "assert len(r.switches) == 1\n")
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                           timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert "data saved" in first.stdout
+    second = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                            timeout=600)
+    assert second.returncode == 0, second.stderr
+    assert "data loaded" in second.stdout and "data saved" not in second.stdout

@@ -74,8 +74,9 @@ def run(args: argparse.Namespace) -> int:
                 fallback_nodes=None if args.multiple_shooting else 5)
     if not args.quiet:
         print_extremal(ext)
-    status = "converged" if ext.converged else "NOT converged"
-    print(f"{status}: {ext.reason}")
+    reason = ext.reason if ext.reason.startswith(("converged", "not converged")) else (
+        ("converged: " if ext.converged else "not converged: ") + ext.reason)
+    print(reason if ext.converged else reason.replace("not converged", "NOT converged", 1))
     if args.json:
         ext.to_json(args.json)
     if args.plot:
