@@ -24,6 +24,7 @@ class Guess:
     model: str | None = None
     parameters: dict[str, float] = field(default_factory=dict)
     source: str = ""
+    arcs: list[dict] = field(default_factory=list)
 
 
 def shipped(name: str) -> Path:
@@ -71,4 +72,10 @@ def load_guess(path: str | Path, n: int | None = None) -> Guess:
     params = d.get("parameters") or {}
     if not isinstance(params, dict):
         raise GuessError(f"guess file {p}: 'parameters' must be an object")
-    return Guess([float(v) for v in lam], float(tf), d.get("model"), params, str(p))
+    arcs = d.get("arcs") or []
+    if not isinstance(arcs, list) or not all(
+            isinstance(a, dict) and {"t0", "t1", "u"} <= set(a) and isinstance(a["u"], list)
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                    for v in [a["t0"], a["t1"], *a["u"]]) for a in arcs):
+        raise GuessError(f"guess file {p}: 'arcs' must be a list of {{t0, t1, u: [...]}} with numbers")
+    return Guess([float(v) for v in lam], float(tf), d.get("model"), params, str(p), arcs)

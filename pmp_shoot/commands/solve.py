@@ -43,8 +43,13 @@ def print_extremal(ext, out=sys.stdout) -> None:
     if sim:
         print("simultaneous switches: " + ", ".join(f"{s['control']} at {s['t']:.10f}" for s in sim),
               file=out)
+    ref = ext.extra.get("refinement")
+    if ref:
+        print(f"refinement: {ref['method']}: {ref['reason']}"
+              + (f", condition number {ref['condition_number']:.1e}" if ref.get("converged") else ""),
+              file=out)
     print(f"method: {ext.method} shooting ({ext.nodes} segment{'s' if ext.nodes > 1 else ''}), "
-          f"{ext.iterations} iterations, {ext.solve_seconds * 1e3:.1f} ms", file=out)
+          f"{ext.iterations} iterations, {ext.solve_seconds * 1e3:.1f} ms in all", file=out)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from ..guess import load_guess, shipped
     from ..integrate import HamiltonianFlow
     from ..models import get_model
-    from ..shooting import solve
+    from ..pipeline import solve_from_guess
 
     model = get_model(args.model)
     overrides = parameter_overrides(args)
@@ -70,8 +75,9 @@ def run(args: argparse.Namespace) -> int:
     params.update(overrides)
     flow = HamiltonianFlow(model, params)
     nodes = args.multiple_shooting or 3
-    ext = solve(model, guess.costate0, guess.tf, flow=flow, nodes=nodes, tol=args.tol,
-                fallback_nodes=None if args.multiple_shooting else 5)
+    ext = solve_from_guess(model, guess.costate0, guess.tf, arcs=guess.arcs, flow=flow,
+                           nodes=nodes, tol=args.tol,
+                           fallback_nodes=None if args.multiple_shooting else 5)
     if not args.quiet:
         print_extremal(ext)
     reason = ext.reason if ext.reason.startswith(("converged", "not converged")) else (
