@@ -58,6 +58,7 @@ def test_bad_input_one_line_exit_2(args, message, capsys):
     ('{"costate0": [1, 2, 3, 4, 5, 6], "tf": 0}', "'tf' must be > 0"),
     ('{"costate0": [1, 2, 3, 4, 5, 6], "tf": -2}', "'tf' must be > 0"),
     ('{"costate0": [1, 2, 3, 4, 5, "a"], "tf": 9}', "list of numbers"),
+    ('{"costate0": [1, 2, 3, 4, 5, 6], "tf": 9, "arcs": [{"t0": 0}]}', "'arcs' must be a list"),
 ])
 def test_bad_guess_files(tmp_path, content, message, capsys):
     code = main(["solve", "--guess", _guess(tmp_path, content)])
