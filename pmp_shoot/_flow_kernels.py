@@ -97,33 +97,47 @@ def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, z
         K[0, j] = f0[j]
     for s in range(1, _RK_NS):
         for j in range(nz):
-            acc = 0.0
-            for q in range(s):
-                acc += _RK_A[s, q] * K[q, j]
-            tmp[j] = z[j] + h * acc
+            tmp[j] = z[j]
+        for q in range(s):
+            a = _RK_A[s, q] * h
+            if a != 0.0:
+                for j in range(nz):
+                    tmp[j] += a * K[q, j]
         aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
     for j in range(nz):
-        acc = 0.0
-        for q in range(_RK_NS):
-            acc += _RK_B[q] * K[q, j]
-        znew[j] = z[j] + h * acc
+        znew[j] = z[j]
+    for q in range(_RK_NS):
+        b = _RK_B[q] * h
+        if b != 0.0:
+            for j in range(nz):
+                znew[j] += b * K[q, j]
     aug_rhs(znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[_RK_NS])
 
 
 @_njit(cache=True)
 def _error_norm(z, znew, K, h, nz, rtol, atol):
     """DOP853's combined 5th/3rd order error estimate in the RMS norm over all of z."""
+    return _error_norm_buf(z, znew, K, h, nz, rtol, atol, _np.empty(nz), _np.empty(nz))
+
+
+@_njit(cache=True)
+def _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v):
+    """`_error_norm` with work arrays supplied (the integrator's hot path)."""
+    for j in range(nz):
+        e5v[j] = 0.0
+        e3v[j] = 0.0
+    for q in range(_RK_NS + 1):
+        c5 = _RK_E5[q]
+        c3 = _RK_E3[q]
+        for j in range(nz):
+            e5v[j] += c5 * K[q, j]
+            e3v[j] += c3 * K[q, j]
     e5 = 0.0
     e3 = 0.0
     for j in range(nz):
         sc = atol + rtol * max(abs(z[j]), abs(znew[j]))
-        a5 = 0.0
-        a3 = 0.0
-        for q in range(_RK_NS + 1):
-            a5 += _RK_E5[q] * K[q, j]
-            a3 += _RK_E3[q] * K[q, j]
-        a5 /= sc
-        a3 /= sc
+        a5 = e5v[j] / sc
+        a3 = e3v[j] / sc
         e5 += a5 * a5
         e3 += a3 * a3
     if e5 == 0.0 and e3 == 0.0:
@@ -136,10 +150,12 @@ def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
     """Coefficients of the 7th order interpolant of the y part over the last step."""
     for s in range(_RK_NS + 1, 16):
         for j in range(NY):
-            acc = 0.0
-            for q in range(s):
-                acc += _RK_A[s, q] * K[q, j]
-            tmp[j] = z[j] + h * acc
+            tmp[j] = z[j]
+        for q in range(s):
+            a = _RK_A[s, q] * h
+            if a != 0.0:
+                for j in range(NY):
+                    tmp[j] += a * K[q, j]
         set_controls(tmp, p, sigma, mode, lo, hi, u)
         field(tmp, u, p, K[s])
     for j in range(NY):
@@ -147,11 +163,14 @@ def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
         Fd[0, j] = dy
         Fd[1, j] = h * f0[j] - dy
         Fd[2, j] = 2.0 * dy - h * (K[_RK_NS, j] + f0[j])
-        for r in range(4):
-            acc = 0.0
-            for q in range(16):
-                acc += _RK_D[r, q] * K[q, j]
-            Fd[3 + r, j] = h * acc
+    for r in range(4):
+        for j in range(NY):
+            Fd[3 + r, j] = 0.0
+        for q in range(16):
+            d = _RK_D[r, q] * h
+            if d != 0.0:
+                for j in range(NY):
+                    Fd[3 + r, j] += d * K[q, j]
 
 
 @_njit(cache=True)
@@ -335,6 +354,8 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     z = z0.copy()
     znew = _np.empty(nz)
     tmp = _np.empty(nz)
+    e5v = _np.empty(nz)
+    e3v = _np.empty(nz)
     f0 = _np.empty(nz)
     f1 = _np.empty(nz)
     K = _np.empty((16, nz))
@@ -402,7 +423,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             h = t1 - t
             last = True
         _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
-        err = _error_norm(z, znew, K, h, nz, rtol, atol)
+        err = _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v)
         if not (err == err) or not _np.isfinite(znew[0]):
             # non-finite: shrink, and give up if that does not help
             h *= 0.2
