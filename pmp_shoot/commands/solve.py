@@ -24,7 +24,21 @@ def add_parser(sub) -> None:
     p.add_argument("--json", metavar="OUT", help="write the Extremal as JSON")
     p.add_argument("--plot", metavar="OUT.png", help="plot controls, switching functions, velocities")
     p.add_argument("--quiet", action="store_true", help="print only the summary line")
+    from .solve_singular import add_options as _add_singular_options
+
+    _add_singular_options(p)
+    p.add_argument("--from-transcription", action="store_true",
+                   help="no guess: solve the Heun transcription (IPOPT), detect the structure and "
+                        "shoot from its costate estimates (pmp_shoot.warmstart)")
+    p.add_argument("--grid", type=_grid_size, default=1000, metavar="N",
+                   help="grid of --from-transcription (>= 10 cells; default %(default)s)")
     p.set_defaults(run=run)
+
+
+def _grid_size(text: str) -> int:
+    from .transcribe import grid_size
+
+    return grid_size(text)
 
 
 def print_extremal(ext, out=sys.stdout) -> None:
@@ -59,10 +73,20 @@ def run(args: argparse.Namespace) -> int:
     from ..models import get_model
     from ..pipeline import solve_from_guess
 
+    if getattr(args, "singular", None):
+        from .solve_singular import run as run_singular
+
+        return run_singular(args)
     model = get_model(args.model)
     overrides = parameter_overrides(args)
     if not (args.tol > 0 and np.isfinite(args.tol)):
         raise InputError(f"--tol must be a number > 0, got {args.tol}")
+    if getattr(args, "from_transcription", False):
+        if args.guess:
+            raise InputError("--from-transcription and --guess exclude each other")
+        from .transcribe import run_from_transcription
+
+        return run_from_transcription(args, model, overrides)
     if args.guess:
         guess = load_guess(args.guess, model.n)
     elif model.name == "underwater_vehicle":

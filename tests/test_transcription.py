@@ -1,0 +1,254 @@
+"""Direct transcription (Heun + IPOPT), structure detection, costate mapping, warm start."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pmp_shoot.structure import detect_control
+
+# -- structure detection on known cases (no optimization) ------------------------------------
+
+
+def _grid(N=100, tf=10.0):
+    return np.linspace(0.0, tf, N + 1)
+
+
+def test_switch_inside_a_cell_is_placed_by_the_impulse():
+    t = _grid()
+    u = np.ones(100)
+    u[40] = 0.2                     # +1 on 60 % of cell 40, then -1
+    u[41:] = -1.0
+    cs = detect_control(t, u, -1.0, 1.0, None)
+    assert [a.kind for a in cs.arcs] == ["bang+", "bang-"]
+    assert cs.switching_times == pytest.approx([4.0 + 0.1 * 0.6])
+    assert cs.arcs[0].t1 == cs.arcs[1].t0
+
+
+def test_switch_refined_by_the_switching_function():
+    t = _grid()
+    tm = 0.5 * (t[:-1] + t[1:])
+    ts = 4.237
+    sigma = ts - tm                 # phi > 0 before ts
+    u = np.where(sigma > 0, 1.0, -1.0)
+    cs = detect_control(t, u, -1.0, 1.0, sigma)
+    assert cs.switching_times == pytest.approx([ts], abs=1e-12)
+    assert cs.arcs[0].t1_source == "switching function"
+    # without refinement the grid point is all we know
+    cs0 = detect_control(t, u, -1.0, 1.0, sigma, refine=False)
+    assert cs0.switching_times == pytest.approx([4.2])
+
+
+def test_unresolved_short_arc_between_equal_bangs():
+    t = _grid()
+    u = -np.ones(100)
+    u[30:33] = [-0.5, 0.0, -0.5]    # impulse of a +1 arc of length 0.1 * (0.25 + 0.5 + 0.25)
+    cs = detect_control(t, u, -1.0, 1.0, None)
+    assert [a.kind for a in cs.arcs] == ["bang-", "bang+", "bang-"]
+    assert cs.arcs[1].duration == pytest.approx(0.1)
+    assert 0.5 * (cs.arcs[1].t0 + cs.arcs[1].t1) == pytest.approx(3.15)
+
+
+def test_singular_and_zero_arcs():
+    t = _grid()
+    u = np.ones(100)
+    u[20:60] = 0.3 * np.sin(np.arange(40))      # interior over 40 % of the horizon
+    u[60:] = -1.0
+    cs = detect_control(t, u, -1.0, 1.0, None)
+    assert [a.kind for a in cs.arcs] == ["bang+", "singular", "bang-"]
+    assert cs.junction_times == pytest.approx([2.0, 6.0])
+    assert not cs.bang_bang and cs.sequence == "+S-"
+    z = detect_control(t, np.zeros(100), -1.0, 1.0, None)
+    assert z.arcs[0].kind == "singular" and z.arcs[0].zero and z.sequence == "0"
+
+
+def test_short_bang_inside_a_singular_arc_is_an_interruption():
+    t = _grid()
+    u = np.ones(100)
+    u[20:70] = 0.1
+    u[44:46] = -1.0                 # 0.2 s of bang inside the interior run: one singular arc
+    u[70:] = -1.0
+    cs = detect_control(t, u, -1.0, 1.0, None, min_singular=0.5)
+    assert cs.sequence == "+S-"
+    assert cs.arcs[1].interruptions == 1
+    assert (cs.arcs[1].t0, cs.arcs[1].t1) == pytest.approx((2.0, 7.0))
+    assert cs.junction_times == pytest.approx([2.0, 7.0]) and cs.switching_times == []
+
+
+def test_bounds_other_than_one():
+    t = _grid(50, 5.0)
+    u = np.r_[np.full(20, 0.08), np.full(30, -0.08)]
+    cs = detect_control(t, u, -0.08, 0.08, None)
+    assert [a.kind for a in cs.arcs] == ["bang+", "bang-"]
+    assert cs.switching_times == pytest.approx([2.0])
+
+
+# -- the NLP is the model's own --------------------------------------------------------------
+
+def test_casadi_field_matches_the_model(vehicle, flow):
+    from pmp_shoot.transcription import casadi_field, heun_step
+
+    F = casadi_field(vehicle, flow.values)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        y = rng.normal(size=12)
+        sigma = rng.choice([-1, 1], size=3)
+        u = flow.controls(y, sigma)
+        ref = flow.field(y, sigma)[:6]
+        assert np.allclose(np.asarray(F(y[:6], u)).ravel(), ref, rtol=1e-14, atol=1e-14)
+    Phi = heun_step(F)
+    w, u, h = rng.normal(size=6), np.array([1.0, -1.0, 0.5]), 0.01
+    k1 = np.asarray(F(w, u)).ravel()
+    k2 = np.asarray(F(w + h * k1, u)).ravel()
+    assert np.allclose(np.asarray(Phi(w, u, h)).ravel(), w + h / 2 * (k1 + k2), atol=1e-15)
+
+
+# -- costate mapping: signs and scaling on the double integrator (closed form) -----------------
+
+def test_costate_mapping_double_integrator():
+    """x1' = x2, x2' = u, (-1, 0) -> (0, 0): t_f = 2, lambda = (1, 1 - t), H = 1, u = sign(1 - t)."""
+    from pmp_shoot.models import get_model
+    from pmp_shoot.transcription import solve
+
+    model = get_model("double_integrator")
+    tr = solve(model, None, grids=[40], starts=1)
+    assert tr.success and tr.status == "Solve_Succeeded"
+    assert tr.tf == pytest.approx(2.0, abs=1e-6)
+    h = tr.h
+    # sign and scaling: lambda(0) ~ (1, 1), not (-1, -1) nor (1, 1) * h
+    assert tr.costate0 == pytest.approx([1.0, 1.0], abs=h)
+    assert np.allclose(tr.costates[:, 1], 1.0 - tr.t, atol=h)
+    # the discrete switching function has the sign of the maximum condition
+    assert np.all(tr.switching[:, 0] * np.sign(tr.controls[:, 0]) > 0)
+    # discrete Hamiltonian: H = 1 to the discretization's accuracy
+    assert np.allclose(tr.hamiltonian, 1.0, atol=h)
+
+
+# -- the vehicle at I = 2: end to end on small grids ----------------------------------------
+
+@pytest.fixture(scope="module")
+def warm_I2(vehicle):
+    from pmp_shoot.warmstart import solve_from_transcription
+
+    return solve_from_transcription(vehicle, {"I": 2.0}, grids=[100, 200], starts=2)
+
+
+def test_pipeline_I2_no_guess(warm_I2):
+    ws = warm_I2
+    assert ws.transcription.status == "Solve_Succeeded"
+    assert ws.structure.bang_bang
+    ext = ws.extremal
+    assert ext is not None and ext.converged, ws.reason
+    assert ext.residual_norm < 1e-10
+    assert ext.hamiltonian_drift < 1e-9 and ext.terminal_error < 1e-9
+    assert ext.maximum_condition < 1e-9
+    # the transcription's t_f is the continuous one to O(h)
+    assert abs(ws.transcription.tf - ext.tf) < 2 * ws.transcription.h
+    # the generic start finds the bang-bang extremal faster than Table 1 (t_f 9.6362182028)
+    assert ext.tf < 9.6362182028 - 1e-3
+    # structure of the shot extremal: u1 one switch at t_f/2; same number of switches per
+    # control as the transcription found
+    assert ext.switching_times["u1"] == pytest.approx([ext.tf / 2], abs=1e-9)
+    for c in ws.structure.controls:
+        assert len(ext.switching_times[c.name]) == len(c.switching_times)
+
+
+def test_costate_estimates_agree_with_shooting(warm_I2, flow):
+    """lambda(0) and the switching functions of the transcription against the shot extremal."""
+    from pmp_shoot.extremal import trajectory
+
+    tr, ext = warm_I2.transcription, warm_I2.extremal
+    h = tr.h
+    lam = np.array(ext.costate0)
+    scale = np.max(np.abs(lam))
+    # measured relative error 1.6e-3 at N = 200 (h = 0.048), 1.0e-3 at N = 1000: the multipliers
+    # of a bang-bang discretization are determined only to O(h)
+    assert np.max(np.abs(tr.costate0 - lam)) < 0.1 * h * scale
+    traj = trajectory(flow, ext.costate0, ext.tf, npoints=tr.grid + 1,
+                      nodes=ext.extra.get("node_values"), fractions=ext.extra.get("node_fractions"))
+    tm = tr.cell_midpoints * ext.tf / tr.tf
+    phi = np.array([flow.switching(y) for y in traj.y])
+    for i in range(3):
+        phi_mid = np.interp(tm, traj.t, phi[:, i])
+        err = np.max(np.abs(tr.switching[:, i] - phi_mid)) / np.max(np.abs(phi[:, i]))
+        # measured: 1e-3, 0.020, 0.053 at N = 200; 2e-4, 0.005, 0.012 at N = 1000 (O(h))
+        assert err < 2.0 * h, (i, err)
+
+
+def test_table1_controls_start_lands_on_table1(vehicle, flow, extremal_I2):
+    """A transcription initialized with Table 1's controls shoots to the Table 1 extremal."""
+    from pmp_shoot.transcription import controls_guess, solve
+    from pmp_shoot.warmstart import solve_from_transcription
+
+    arcs = extremal_I2.arcs
+
+    def law(t):
+        return np.array([next(a.u for a in arcs if a.t0 <= ti <= a.t1 + 1e-12) for ti in t])
+
+    g = controls_guess(vehicle, flow.values, 200, extremal_I2.tf, law)
+    tr = solve(vehicle, flow.values, grids=[200], guess=g)
+    ws = solve_from_transcription(vehicle, flow.values, transcription=tr)
+    assert ws.converged, ws.reason
+    assert ws.extremal.tf == pytest.approx(9.6362182028, abs=1e-8)
+
+
+# -- command line --------------------------------------------------------------------------------
+
+def _cli(argv, capsys):
+    from pmp_shoot.cli import main
+
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["transcribe", "--grid", "5"], "grid must be >= 10"),
+    (["transcribe", "--grid", "abc"], "expected a whole number"),
+    (["transcribe", "--inertia", "two"], "invalid float value"),
+    (["transcribe", "--u3-bound", "0"], "u3-bound must be > 0"),
+    (["transcribe", "--grids", "100,50"], "increasing"),
+    (["transcribe", "--tf-max", "-1"], "expected a number > 0"),
+    (["solve", "--from-transcription", "--grid", "3"], "grid must be >= 10"),
+])
+def test_bad_input_one_line(argv, needle, capsys):
+    code, out, err = _cli(argv, capsys)
+    assert code == 2
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_infeasible_request_is_reported(capsys, tmp_path):
+    out_json = tmp_path / "inf.json"
+    code, out, err = _cli(["transcribe", "--grid", "20", "--starts", "1", "--tf-max", "3",
+                           "--json", str(out_json)], capsys)
+    assert code == 1
+    assert "Traceback" not in err
+    assert "FAILED" in out and "Infeasible" in out
+    d = json.loads(out_json.read_text())
+    assert d["status"] == "Infeasible_Problem_Detected" and d["success"] is False
+
+
+def test_transcribe_json_and_plot(capsys, tmp_path):
+    out_json, out_png = tmp_path / "t.json", tmp_path / "t.png"
+    code, out, err = _cli(["transcribe", "--inertia", "2", "--grids", "50", "--grid", "50",
+                           "--starts", "1", "--json", str(out_json), "--arrays", "--plot",
+                           str(out_png)], capsys)
+    assert code == 0, err
+    d = json.loads(out_json.read_text())
+    for key in ("tf", "status", "grid", "structure", "costate0", "history", "bang_bang"):
+        assert key in d
+    assert d["grid"] == 50 and len(d["costate0"]) == 6
+    for name in ("u1", "u2", "u3"):
+        arcs = d["structure"][name]
+        assert arcs[0]["t0"] == 0.0 and arcs[-1]["t1"] == pytest.approx(d["tf"])
+        assert all(a["kind"] in ("bang+", "bang-", "singular") for a in arcs)
+        assert all(a["t1"] >= a["t0"] for a in arcs)
+    assert len(d["arrays"]["controls"]["u1"]) == 50 and len(d["arrays"]["costates"]["lambda1"]) == 51
+    assert out_png.stat().st_size > 10000
+    from pmp_shoot.transcription import from_dict
+
+    tr = from_dict(d)
+    assert tr.grid == 50 and tr.tf == pytest.approx(d["tf"])
