@@ -64,11 +64,14 @@ def aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
     field(z, u, p, out)
     if ncol == 0:
         return
-    field_jac(z, u, p, J)
     special = False
     for i in range(NU):
         if mode[i] != 0:
             special = True
+    if not special:
+        field_jac_apply(z, u, p, z, ncol, out)     # generated, sparse
+        return
+    field_jac(z, u, p, J)
     if special:
         field_du(z, p, Bu)
         for i in range(NU):
@@ -103,7 +106,11 @@ def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, z
             if a != 0.0:
                 for j in range(nz):
                     tmp[j] += a * K[q, j]
-        aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
+        if ncol == 0:   # calling the field directly is ~3x faster than through aug_rhs
+            set_controls(tmp, p, sigma, mode, lo, hi, u)
+            field(tmp, u, p, K[s])
+        else:
+            aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
     for j in range(nz):
         znew[j] = z[j]
     for q in range(_RK_NS):
@@ -111,7 +118,11 @@ def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, z
         if b != 0.0:
             for j in range(nz):
                 znew[j] += b * K[q, j]
-    aug_rhs(znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[_RK_NS])
+    if ncol == 0:
+        set_controls(znew, p, sigma, mode, lo, hi, u)
+        field(znew, u, p, K[_RK_NS])
+    else:
+        aug_rhs(znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[_RK_NS])
 
 
 @_njit(cache=True)

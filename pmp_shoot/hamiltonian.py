@@ -160,6 +160,15 @@ def generate_kernels(system: HamiltonianSystem,
     parts.append(_function("field_jac", "y, u, p, out",
                            [(f"out[{i}, {j}]", J[i, j]) for i in range(ny) for j in range(ny)], mp,
                            "dF/dy at fixed u."))
+    nonzero = [(i, j) for i in range(ny) for j in range(ny) if J[i, j] != 0]
+    text = ("@njit(cache=True)\ndef field_jac_apply(y, u, p, z, ncol, out):\n"
+            "    \"\"\"Variational right-hand side dF/dy . Phi into out[NY:], sparse (Phi in z[NY:]).\"\"\"\n")
+    text += _body([(f"j_{i}_{j}", J[i, j]) for i, j in nonzero], mp)
+    text += "    for c in range(ncol):\n"
+    for i in range(ny):
+        terms = [f"j_{i}_{j} * z[{ny} + {j} * ncol + c]" for (r, j) in nonzero if r == i]
+        text += f"        out[{ny} + {i} * ncol + c] = {' + '.join(terms) if terms else '0.0'}\n"
+    parts.append(text + "\n\n")
     parts.append(_function("field_du", "y, p, out",
                            [(f"out[{i}, {j}]", B[i, j]) for i in range(ny) for j in range(m)], mp,
                            "dF/du (control-affine: independent of u)."))
@@ -208,6 +217,9 @@ from numba import njit
 '''
 
 _LOCK = threading.Lock()
+#: this module's source as imported: part of the cache key, so that a process running an older
+#: generator can never publish its output under a newer generator's key
+_GENERATOR_SOURCE = Path(__file__).read_text()
 _LOADED: dict[str, ModuleType] = {}
 
 
@@ -230,7 +242,7 @@ def compile_system(model: ControlAffineModel, special_controls: dict[int, sp.Exp
     import numba
 
     template = (Path(__file__).with_name("_flow_kernels.py")).read_text()
-    generator = Path(__file__).read_text()
+    generator = _GENERATOR_SOURCE
     special_text = repr(sorted((int(k), sp.srepr(v)) for k, v in (special_controls or {}).items()))
     key = hashlib.sha256("\n".join([model.fingerprint(), special_text, extra_functions, template,
                                      generator, numba.__version__]).encode()).hexdigest()[:16]

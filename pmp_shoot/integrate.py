@@ -96,6 +96,11 @@ class HamiltonianFlow:
         self.ny = 2 * model.n
         self.w0, self.wf = (np.array(v) for v in model.boundary_states(self.values))
         self.lo, self.hi = (np.array(v) for v in model.bounds(self.values))
+        # read-only defaults handed to the kernel (never written by it)
+        self._zeros_i = np.zeros(self.m, np.int64)
+        self._bang = np.full(self.m, MODE_BANG, dtype=np.int64)
+        self._all = np.ones(self.m, dtype=np.bool_)
+        self._no_times = np.empty(0)
 
     @property
     def system(self):
@@ -202,21 +207,21 @@ class HamiltonianFlow:
                 raise ValueError(f"initial variation must be {self.ny} x k, got {phi0.shape}")
             ncol = phi0.shape[1]
             z0 = np.concatenate([y0, phi0.ravel()])
-        s0 = np.zeros(self.m, np.int64) if sigma0 is None else np.asarray(sigma0, dtype=np.int64)
-        md = self._mode(mode)
-        det = np.ones(self.m, dtype=np.bool_) if detect is None else np.asarray(detect, dtype=np.bool_)
-        te = np.empty(0) if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
+        s0 = self._zeros_i if sigma0 is None else np.asarray(sigma0, dtype=np.int64)
+        md = self._bang if mode is None else np.asarray(mode, dtype=np.int64)
+        det = self._all if detect is None else np.asarray(detect, dtype=np.bool_)
+        te = self._no_times if t_eval is None else np.ascontiguousarray(t_eval, dtype=float)
         (status, t, z, nsteps, nreject, nev, ev_t, ev_i, ev_slope, ev_group, sigma, y_eval, _,
          sigma_start) = self.kernels.flow(z0, ncol, float(t0), float(t1), self.p, s0, md, det,
                                           self.rtol, self.atol, self.hmax, self.max_switches,
                                           self.sim_tol, self.nsamp, te)
-        groups = np.asarray(ev_group)
-        switches = []
-        for k in range(int(nev)):
-            same = int(np.count_nonzero(groups == groups[k])) > 1
-            i = int(ev_i[k])
-            switches.append(Switch(float(ev_t[k]), i, self.model.controls[i], float(ev_slope[k]),
-                                   int(groups[k]), same))
+        groups = ev_group.tolist()
+        counts: dict[int, int] = {}
+        for g in groups:
+            counts[g] = counts.get(g, 0) + 1
+        names = self.model.controls
+        switches = [Switch(t, i, names[i], sl, g, counts[g] > 1)
+                    for t, i, sl, g in zip(ev_t.tolist(), ev_i.tolist(), ev_slope.tolist(), groups)]
         jac = z[self.ny:].reshape(self.ny, ncol).copy() if ncol else None
         return FlowResult(int(status), float(t), z[:self.ny].copy(), jac, switches,
                           np.asarray(sigma_start).copy(), np.asarray(sigma).copy(), int(nsteps),

@@ -22,17 +22,19 @@ import numpy as np
 from pmp_shoot.guess import load_guess, shipped
 from pmp_shoot.integrate import HamiltonianFlow
 from pmp_shoot.models import UNDERWATER_VEHICLE
+from pmp_shoot.pipeline import solve_from_guess
 from pmp_shoot.reference import ScipyFlow
 from pmp_shoot.shooting import ShootingFunction, solve
 
 
 def best_of(fn, repeat: int, number: int = 1) -> float:
+    """Best CPU time per call (process time: robust to other load on a shared 2-core machine)."""
     times = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         for _ in range(number):
             fn()
-        times.append((time.perf_counter() - t) / number)
+        times.append((time.process_time() - t) / number)
     return min(times)
 
 
@@ -55,6 +57,11 @@ def main() -> None:
         rows.append((label, a, b))
     solve_t = best_of(lambda: solve(UNDERWATER_VEHICLE, g.costate0, g.tf, flow=flow), 5)
     warm = best_of(lambda: solve(UNDERWATER_VEHICLE, ext.costate0, ext.tf, flow=flow), 5)
+    solve_from_guess(UNDERWATER_VEHICLE, g.costate0, g.tf, arcs=g.arcs, flow=flow)   # load kernels
+    structured = best_of(lambda: solve_from_guess(UNDERWATER_VEHICLE, g.costate0, g.tf, arcs=g.arcs,
+                                                  flow=flow), 5)
+    simple = best_of(lambda: solve(UNDERWATER_VEHICLE, g.costate0, g.tf, flow=flow, nodes=1,
+                                   fallback_nodes=None), 3)
     env = dict(os.environ)
     cmd = [sys.executable, "-m", "pmp_shoot.cli", "solve", "--quiet"]
     subprocess.run(cmd, env=env, capture_output=True)      # make sure the cache is warm
@@ -66,7 +73,9 @@ def main() -> None:
     print(f"{'quantity':34s} {'pmp_shoot':>12s} {'scipy':>12s} {'ratio':>8s}")
     for label, a, b in rows:
         print(f"{label:34s} {a * 1e3:10.3f} ms {b * 1e3:10.1f} ms {b / a:7.0f}x")
-    print(f"{'full solve from paper costates':34s} {solve_t * 1e3:10.1f} ms")
+    print(f"{'full solve from paper costates':34s} {solve_t * 1e3:10.1f} ms  (3-segment multiple shooting)")
+    print(f"{'  same, simple shooting':34s} {simple * 1e3:10.1f} ms")
+    print(f"{'  same + Table 1 structure first':34s} {structured * 1e3:10.1f} ms  (pmp-shoot solve's path)")
     print(f"{'re-solve from converged extremal':34s} {warm * 1e3:10.1f} ms")
     print(f"{'first solve in process (compiled)':34s} {first * 1e3:10.1f} ms")
     print(f"{'second pmp-shoot solve process':34s} {second:10.2f} s  (wall, includes imports)")
