@@ -162,7 +162,7 @@ def generate_kernels(system: HamiltonianSystem,
                            "dF/dy at fixed u."))
     nonzero = [(i, j) for i in range(ny) for j in range(ny) if J[i, j] != 0]
     text = ("@njit(cache=True)\ndef field_jac_apply(y, u, p, z, ncol, out):\n"
-            "    \"\"\"Variational right-hand side dF/dy . Phi into out[NY:], sparse (Phi in z[NY:]).\"\"\"\n")
+            "    \"\"\"Variational right-hand side dF/dy . Phi into out[NY:], sparse.\"\"\"\n")
     text += _body([(f"j_{i}_{j}", J[i, j]) for i, j in nonzero], mp)
     text += "    for c in range(ncol):\n"
     for i in range(ny):
