@@ -67,7 +67,7 @@ def scipy_heun(model, values, N: int, tf0: float, seed: int = 0) -> dict:
     res = scipy.optimize.minimize(lambda x: x[0], x0, jac=lambda x: np.r_[1.0, np.zeros(x.size - 1)],
                                   method="SLSQP", bounds=bounds,
                                   constraints=[{"type": "eq", "fun": defects}],
-                                  options={"maxiter": 500, "ftol": 1e-10})
+                                  options={"maxiter": 300, "ftol": 1e-10})
     return {"solver": "scipy SLSQP", "grid": N, "tf": float(res.x[0]), "success": bool(res.success),
             "message": str(res.message), "iterations": int(res.nit),
             "seconds": time.perf_counter() - t0,

@@ -252,3 +252,30 @@ def test_transcribe_json_and_plot(capsys, tmp_path):
 
     tr = from_dict(d)
     assert tr.grid == 50 and tr.tf == pytest.approx(d["tf"])
+
+
+def test_shipped_faster_extremal_is_admissible_and_faster():
+    """Independent check (scipy, the paper's equations typed from Section II): the bang-bang
+    control of data/underwater_I2_best.json steers w0 to wf in t_f < Table 1's t_f."""
+    from scipy.integrate import solve_ivp
+
+    from pmp_shoot.guess import load_guess, shipped
+
+    path = shipped("underwater_I2_best.json")
+    d = json.loads(path.read_text())
+    assert load_guess(path, 6).tf == d["tf"]
+    m1, m3, inertia = 13.2, 25.6, 2.0
+
+    def f(t, w, u):
+        x, z, th, v1, v3, om = w
+        return [np.cos(th) * v1 + np.sin(th) * v3, np.cos(th) * v3 - np.sin(th) * v1, om,
+                -v3 * om * m3 / m1 + u[0] / m1, v1 * om * m1 / m3 + u[1] / m3,
+                v1 * v3 * (m3 - m1) / inertia + u[2] / inertia]
+
+    w = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    for a in d["arcs"]:
+        assert all(abs(v) == 1.0 for v in a["u"])
+        w = solve_ivp(f, (a["t0"], a["t1"]), w, args=(a["u"],), method="DOP853", rtol=1e-13,
+                      atol=1e-14).y[:, -1]
+    assert np.max(np.abs(w - [2.0, 1.0, 0.0, 0.0, 0.0, 0.0])) < 1e-8
+    assert d["tf"] < 9.6362182028 - 8e-3 and d["converged"]

@@ -51,7 +51,8 @@ def add_transcription_options(p: argparse.ArgumentParser, grid_default: int = 10
     p.add_argument("--tf-max", type=positive_float, default=None, metavar="T",
                    help="upper bound on t_f (a request can be infeasible)")
     p.add_argument("--progress", type=positive_int, default=None, metavar="K",
-                   help="print a progress line every K IPOPT iterations")
+                   help="print a progress line every K IPOPT iterations (default: 25 when the "
+                        "finest grid has >= 5000 cells, else none)")
 
 
 def add_parser(sub) -> None:
@@ -86,9 +87,11 @@ def _transcribe(args: argparse.Namespace, model, overrides: dict, stream):
     grids = args.grids
     if grids is not None and args.grid not in (1000, grids[-1]):
         raise InputError(f"--grid {args.grid} and --grids {grids} disagree on the finest grid")
+    finest = grids[-1] if grids else args.grid
+    progress = args.progress if args.progress is not None else (25 if finest >= 5000 else 0)
     return solve(model, values, grid=args.grid, grids=grids, starts=args.starts, seed=args.seed,
                  smoothing=args.smoothing, max_iter=args.max_iter, tf_max=args.tf_max,
-                 progress=args.progress or 0, stream=stream, verbose=True)
+                 progress=progress, stream=stream, verbose=True)
 
 
 def print_transcription(tr, st, out=None) -> None:
