@@ -44,6 +44,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -150,7 +151,7 @@ def _measure(fl: HamiltonianFlow, t: np.ndarray, Y: np.ndarray, sigma_start, sw,
         if np.isfinite(col).any():
             worst = max(worst, float(np.nanmax(-col)))
     drift = 0.0
-    for k in np.flatnonzero(good)[:: max(1, len(t) // 101)]:
+    for k in np.flatnonzero(good)[:: max(1, len(t) // 25)]:
         drift = max(drift, abs(fl.hamiltonian(Y[k], sigma=np.where(sig[k] > 0, 1, -1)) - 1.0))
     shortest = {"duration": math.inf, "control": None, "t": None}
     for i in range(m):
@@ -435,10 +436,12 @@ def _corrector(shoot, z0: np.ndarray, tol: float, max_iter: int, damped: bool = 
             break
         prev = nr
         try:
-            if J.shape[0] == J.shape[1]:
-                step = scipy.linalg.solve(J, r, check_finite=False)
-            else:
-                step = np.linalg.lstsq(J, r, rcond=None)[0]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                if J.shape[0] == J.shape[1]:
+                    step = scipy.linalg.solve(J, r, check_finite=False)
+                else:
+                    step = np.linalg.lstsq(J, r, rcond=None)[0]
         except (scipy.linalg.LinAlgError, ValueError):
             return None, k, "singular Jacobian", None
         alpha = 1.0
@@ -645,7 +648,7 @@ class Homotopy:
 
     def __init__(self, shoot, param: str, *, tol: float = 1e-10, max_newton: int = 8,
                  predictor: str = "tangent", npoints: int = 401, merge_tol: float = 1e-7,
-                 fd_step: float = 1e-6, accumulation: int = 8, return_every: int = 10) -> None:
+                 fd_step: float = 1e-6, accumulation: int = 8, return_every: int = 0) -> None:
         if predictor not in ("tangent", "secant"):
             raise ValueError(f"predictor must be 'tangent' or 'secant', got {predictor!r}")
         self.base_shoot = shoot
@@ -656,11 +659,53 @@ class Homotopy:
         self.npoints, self.merge_tol, self.fd_step = int(npoints), float(merge_tol), float(fd_step)
         self.accumulation, self.return_every = int(accumulation), int(return_every)
         self.evaluations = 0
+        self._flows: dict[float, HamiltonianFlow] = {}
+        self._lambdified = None
+        self._index = 0
 
     # -- formulations at p ----------------------------------------------------------------------
+    def flow_at(self, p: float) -> HamiltonianFlow:
+        """The base flow at param = p: `HamiltonianFlow.with_parameters` without its sympy
+        substitutions (boundary states and bounds lambdified once; the model's own validation)."""
+        p = float(p)
+        hit = self._flows.get(p)
+        if hit is not None:
+            return hit
+        base = self.base_shoot.flow
+        model = base.model
+        if self._lambdified is None:
+            import sympy as sp
+
+            syms = list(model.parameters)
+            self._lambdified = [sp.lambdify(syms, [sp.sympify(e) for e in exprs], "math")
+                                for exprs in (model.initial_state, model.final_state, model.lower,
+                                              model.upper)]
+            self._index = model.parameter_names.index(self.param)
+        values = dict(base.values)
+        values[self.param] = p
+        if not math.isfinite(p):
+            raise ShootingError(f"{self.param} = {p} is not finite")
+        if model.validate is not None:
+            why = model.validate(values)
+            if why:
+                raise ShootingError(why)
+        vec = base.p.copy()
+        vec[self._index] = p
+        args = [float(v) for v in vec]
+        w0, wf, lo, hi = (np.array(f(*args), dtype=float) for f in self._lambdified)
+        if not np.all(lo < hi):
+            raise ShootingError(f"control bounds empty at {self.param} = {p}")
+        other = object.__new__(HamiltonianFlow)
+        other.__dict__.update(base.__dict__)
+        other.values, other.p, other.w0, other.wf, other.lo, other.hi = values, vec, w0, wf, lo, hi
+        if len(self._flows) > 64:
+            self._flows.clear()
+        self._flows[p] = other
+        return other
+
     def at(self, p: float, form=None):
         s = self.base_shoot if form is None else form
-        return dataclasses.replace(s, flow=s.flow.with_parameters({self.param: float(p)}))
+        return dataclasses.replace(s, flow=self.flow_at(p))
 
     def dS_dp(self, form, z: np.ndarray, p: float) -> np.ndarray:
         """dS/dp at fixed z: central difference with step fd_step * max(1, |p|)."""
@@ -672,9 +717,11 @@ class Homotopy:
         if J is None:
             _, J = self.at(p, form)(z, jacobian=True)
         Sp = self.dS_dp(form, z, p)
-        if J.shape[0] == J.shape[1]:
-            return -scipy.linalg.solve(J, Sp, check_finite=False)
-        return -np.linalg.lstsq(J, Sp, rcond=None)[0]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            if J.shape[0] == J.shape[1]:
+                return -scipy.linalg.solve(J, Sp, check_finite=False)
+            return -np.linalg.lstsq(J, Sp, rcond=None)[0]
 
     def correct(self, p: float, z0: np.ndarray, form=None, damped: bool = False):
         self.evaluations += 1
@@ -726,7 +773,7 @@ class Homotopy:
         return form, z
 
     def _valid(self, pt: PathPoint) -> bool:
-        fl = self.at(pt.value).flow
+        fl = self.flow_at(pt.value)
         return not any(d["value"] < -1e-9 for d in degeneracies(fl, pt.info, limit=0.0))
 
     # -- crossing degenerate points ------------------------------------------------------------
@@ -741,7 +788,7 @@ class Homotopy:
         solved by damped Newton at p = last + f h for f = 1, 0.3, 3, 0.1, 10, 0.03 (at most
         ``reach`` away), and must give positive new arc lengths and satisfy the maximum condition.
         """
-        fl = self.at(last.value).flow
+        fl = self.flow_at(last.value)
         names = list(fl.model.controls)
         mons = _monitors(last, fl)
         same = [c for c in mons
@@ -824,8 +871,8 @@ class Homotopy:
         if (q0.info.structure != q1.info.structure or q1.info.structure is None
                 or q0.formulation != q1.formulation or q1.value == q0.value):
             return None
-        m1 = _monitors(q1, self.at(q1.value).flow)
-        m0 = _monitors(q0, self.at(q0.value).flow)
+        m1 = _monitors(q1, self.flow_at(q1.value))
+        m0 = _monitors(q0, self.flow_at(q0.value))
         best = None
         for c in m1:
             same = [d for d in m0 if d["kind"] == c["kind"] and d["index"] == c["index"]]
@@ -889,6 +936,8 @@ class Homotopy:
         Jcur = None
         since_switch = 0
         stalled_once = False
+        failed_cross = 0
+        last_failed = ""
 
         def accept(pt: PathPoint, next_h: float, J=None) -> None:
             nonlocal cur, Jcur
@@ -912,18 +961,22 @@ class Homotopy:
                 step = p1 - cur.value
             form = cur.form
             # a degeneracy predicted within this step: land just before it, then cross it
-            pred = self._predicted(hist)
+            pred = self._predicted(hist) if failed_cross < 3 else None
+            if pred is not None and failed_cross and abs(pred[0] - cur.value) <= close:
+                pred = None          # a crossing failed here: try a plain step past the prediction
             if pred is not None and 0 < (pred[0] - cur.value) * direction <= abs(step):
                 root, cand = pred
                 gap = abs(root - cur.value)
                 if gap <= close:
                     got = self.cross(cur, cand, direction * max(2 * gap, close), direction * hmax, root)
                     if got is None:
-                        status, reason = STATUS_MIN_STEP, (
-                            f"cannot cross the {cand['kind']} degeneracy of "
-                            f"{self.base_shoot.flow.model.controls[cand['index']]} at t = {cand['t']:.6f} "
-                            f"predicted at {self.param} = {root:.10g}")
-                        break
+                        failed_cross += 1
+                        last_failed = (f"cannot cross the {cand['kind']} degeneracy of "
+                                       f"{self.base_shoot.flow.model.controls[cand['index']]} at "
+                                       f"t = {cand['t']:.6f} predicted at {self.param} = {root:.10g}")
+                        notes.append(f"{self.param} = {cur.value:.10g}: {last_failed}")
+                        continue
+                    failed_cross = 0
                     pt, change = got
                     self._record_change(changes, change, span)
                     pt.changes = [change]
@@ -960,8 +1013,8 @@ class Homotopy:
                     why, pt = pt.info.status, None
                 elif form is not None and not self._valid(pt):
                     # a degeneracy was stepped over: back to just before it (linear in the monitor)
-                    bad = [d for d in degeneracies(self.at(pt.value).flow, pt.info, limit=0.0)]
-                    old = _monitors(cur, self.at(cur.value).flow)
+                    bad = [d for d in degeneracies(self.flow_at(pt.value), pt.info, limit=0.0)]
+                    old = _monitors(cur, self.flow_at(cur.value))
                     root = None
                     for d in bad:
                         same = [c for c in old if c["kind"] == d["kind"] and c["index"] == d["index"]]
@@ -970,8 +1023,9 @@ class Homotopy:
                             r = cur.value + step * c["value"] / (c["value"] - d["value"])
                             root = r if root is None or abs(r - cur.value) < abs(root - cur.value) else root
                     h = (root - cur.value) * 0.999 if root is not None else step / 2
-                    if abs(h) < hmin:
-                        status, reason = self._stop_reason(cur, "maximum condition violated just ahead", step)
+                    if abs(h) < hmin or failed_cross >= 3:
+                        status, reason = self._stop_reason(
+                            cur, last_failed or "maximum condition violated just ahead", step)
                         break
                     continue
             if pt is None:
@@ -1015,12 +1069,13 @@ class Homotopy:
             else:
                 h = step
             accept(pt, h, Jnew)
+            failed_cross = 0
             stalled_once = False if form is None else stalled_once
             if pt.changes and self._accumulating(changes, span):
                 status, reason = self._accumulation_reason(changes)
                 break
             since_switch += 1
-            if form is not None and since_switch >= self.return_every:
+            if form is not None and self.return_every and since_switch >= self.return_every:
                 since_switch = 0
                 back = self._event_driven_again(cur)
                 if back is not None:
@@ -1089,7 +1144,7 @@ class Homotopy:
                                        f"chattering beyond this point ({why})")
         text = (f"step size below the minimum at {self.param} = {cur.value:.10g} (last step "
                 f"{step:+.1e}; corrector: {why})")
-        mons = sorted(_monitors(cur, self.at(cur.value).flow), key=lambda c: c["value"])[:2]
+        mons = sorted(_monitors(cur, self.flow_at(cur.value)), key=lambda c: c["value"])[:2]
         if mons:
             names = self.base_shoot.flow.model.controls
             text += "; closest degeneracies: " + ", ".join(
@@ -1249,7 +1304,7 @@ def plot_path(records: list[dict], path: str | Path, title: str = "", changes: l
             for t in r["switching_times"].get(n, []):
                 xs.append(r["continuation"]["value"])
                 ys.append(t)
-        ax2.scatter(xs, ys, s=5 if k == 2 else 9, color=colors[n], marker=markers.get(k, "."),
+        ax2.scatter(xs, ys, s=8 if k == 2 else 10, color=colors[n], marker=markers.get(k, "."),
                     label=f"switching times of {n}", linewidths=0)
     ax2.plot(p, tf, "-", color="k", lw=0.8, label="t_f")
     for c in changes or []:

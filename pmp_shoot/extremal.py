@@ -176,7 +176,32 @@ def trajectory(flow: HamiltonianFlow, costate0, tf: float, npoints: int = 2001,
         end = res.y
         if k + 1 < len(starts):
             defect = max(defect, float(np.max(np.abs(res.y - starts[k + 1]))))
-    return Trajectory(ok, msg, t, Y, switches, np.asarray(sigma_start), end, defect)
+    return Trajectory(ok, msg, t, Y, merge_simultaneous(switches, tf), np.asarray(sigma_start),
+                      end, defect)
+
+
+#: switches of different controls closer than this (relative to max(1, t_f)) are reported as one
+#: simultaneous switch: the converged switching times themselves are only this accurate where
+#: the shooting problem is ill conditioned (the integrator groups only below 1e-11)
+MERGE_TOL = 1e-8
+
+
+def merge_simultaneous(switches: list, tf: float, tol: float = MERGE_TOL) -> list:
+    """Switches of different controls within ``tol * max(1, t_f)`` made one group (simultaneous)."""
+    from dataclasses import replace
+
+    out: list = []
+    for sw in switches:
+        prev = out[-1] if out else None
+        if (prev is not None and sw.t - prev.t <= tol * max(1.0, tf) and sw.group != prev.group
+                and all(o.control != sw.control for o in out if o.group == prev.group)):
+            members = [k for k, o in enumerate(out) if o.group == prev.group]
+            for k in members:
+                out[k] = replace(out[k], simultaneous=True)
+            out.append(replace(sw, group=prev.group, simultaneous=True))
+        else:
+            out.append(sw)
+    return out
 
 
 def arcs_from_switches(flow: HamiltonianFlow, sigma_start, switches, tf: float) -> list[Arc]:

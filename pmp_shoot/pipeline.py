@@ -19,6 +19,16 @@ from .model import ControlAffineModel
 from .shooting import solve
 
 
+def _signs(arcs) -> list[tuple[int, ...]]:
+    """The sequence of distinct control-sign tuples of a list of arcs."""
+    out: list[tuple[int, ...]] = []
+    for a in arcs:
+        key = tuple(1 if v > 0 else -1 if v < 0 else 0 for v in a.u)
+        if not out or out[-1] != key:
+            out.append(key)
+    return out
+
+
 def solve_from_guess(model: ControlAffineModel, costate0: Sequence[float], tf: float, *,
                      arcs: Sequence[Mapping] | None = None, flow: HamiltonianFlow | None = None,
                      nodes: int = 3, tol: float = 1e-10,
@@ -50,6 +60,16 @@ def solve_from_guess(model: ControlAffineModel, costate0: Sequence[float], tf: f
                           "seconds": float(rep.seconds)}
             if rep.converged and ref is not None:
                 lam0, t_final = ref.costate0, ref.tf
+                # the event-driven re-integration of build_extremal must find the same structure;
+                # otherwise some phi_i changes sign inside an arc: not an extremal with it
+                same = _signs(ref.arcs) == _signs(seed.arcs)
+                refinement["structure_consistent"] = bool(same)
+                if not same:
+                    refinement["reason"] += (
+                        "; but with these costates the maximum condition selects another "
+                        f"structure ({len(ref.arcs)} arcs instead of {len(seed.arcs)}): the "
+                        "guessed structure is not extremal here (continue in the parameter "
+                        "instead: pmp-shoot continue)")
         except ArcError as exc:
             refinement = {"method": "switching-time shooting", "converged": False,
                           "reason": f"structure not usable: {exc}"}

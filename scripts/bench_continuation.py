@@ -6,12 +6,14 @@ events and variational equations), tangent predictor (exact Jacobian, dS/dI by a
 difference), Newton corrector, every point measured (structure, monitors, |H - 1|) and kept as an
 Extremal.  Timed after compilation (a warm-up run first).
 
-Plain SciPy: the same homotopy with the costate equations lambdified by sympy, integrated by
-scipy.integrate.solve_ivp (DOP853, rtol = atol = 1e-12) with the switching functions as terminal
-events (restart and flip the control at each), simple shooting on (lambda(0), t_f) solved by
-scipy.optimize.root (MINPACK hybrd, finite-difference Jacobian) from the secant predictor.  It is
-slow, so only the first ``--scipy-steps`` steps are run and its time per step is compared; its t_f
-at those steps cross-checks ours.
+Plain SciPy: the same method written with SciPy only -- the state-costate field and its
+Jacobian lambdified by sympy, scipy.integrate.solve_ivp (DOP853, rtol = atol = 1e-12) on the
+system and its variational equations, the switching functions as terminal events (restart, flip
+the control, apply the saltation matrix), 5-segment multiple shooting, secant predictor, Newton.
+(A finite-difference Jacobian does not work here: simple shooting has condition ~1e7 and the
+adaptive integration's noise swamps the differences; MINPACK diverged from the I = 2 solution.)
+It is slow, so only the first ``--scipy-steps`` steps are run and its time per step is compared;
+its t_f at those steps cross-checks ours.
 
     python scripts/bench_continuation.py [--steps 100] [--scipy-steps 5]
 """
@@ -37,54 +39,100 @@ from pmp_shoot.shooting import ShootingFunction, solve
 
 
 class PlainScipyShooting:
-    """Simple shooting S(lambda0, t_f) with solve_ivp and terminal switch events."""
+    """5-segment multiple shooting S(z) with its Jacobian, in plain SciPy: solve_ivp (DOP853) on
+    the state-costate system and its variational equations (sympy-lambdified), the switching
+    functions as terminal events, the saltation matrix applied in Python at each switch."""
 
-    def __init__(self, model, values):
+    def __init__(self, model, values, nodes: int = 5):
         system = derive(model)
         subs = {sp.Symbol(k, real=True): v for k, v in values.items()}
         y, u = list(system.y), list(system.u)
-        self.F = sp.lambdify((y, u), [sp.sympify(e).subs(subs) for e in system.field], "numpy")
-        self.phi = sp.lambdify((y,), [sp.sympify(e).subs(subs) for e in system.switching_functions],
-                               "numpy")
+        fld = [sp.sympify(e).subs(subs) for e in system.field]
+        self.F = sp.lambdify((y, u), fld, "numpy")
+        self.DF = sp.lambdify((y, u), sp.Matrix(fld).jacobian(sp.Matrix(y)), "numpy")
+        sw = [sp.sympify(e).subs(subs) for e in system.switching_functions]
+        self.phi = sp.lambdify((y,), sw, "numpy")
+        self.dphi = sp.lambdify((y,), sp.Matrix(sw).jacobian(sp.Matrix(y)), "numpy")
         self.H = sp.lambdify((y, u), sp.sympify(system.hamiltonian).subs(subs), "numpy")
         w0, wf = model.boundary_states(values)
         lo, hi = model.bounds(values)
         self.w0, self.wf = np.array(w0, float), np.array(wf, float)
         self.lo, self.hi = np.array(lo, float), np.array(hi, float)
-        self.n, self.m = model.n, model.m
+        self.n, self.m, self.N = model.n, model.m, nodes
+        self.ny = 2 * model.n
 
     def controls(self, sigma):
         return np.where(np.asarray(sigma) > 0, self.hi, self.lo)
 
-    def endpoint(self, lam0, tf):
-        y = np.concatenate([self.w0, lam0])
+    def segment(self, y, T, Phi):
+        """y(T) and dy(T)/dy(0) . Phi from y at 0, switches as events."""
+        ny = self.ny
+        k = Phi.shape[1]
         sigma = np.where(np.array(self.phi(y)) >= 0, 1, -1)
+        x = np.concatenate([y, Phi.ravel()])
         t = 0.0
-        for _ in range(200):
+        for _ in range(100):
             u = self.controls(sigma)
+
+            def rhs(t_, x_, u=u):
+                yy = x_[:ny]
+                P = x_[ny:].reshape(ny, k)
+                return np.concatenate([self.F(yy, u), (np.array(self.DF(yy, u), float) @ P).ravel()])
+
             events = []
             for i in range(self.m):
-                def ev(t_, y_, i=i, s=sigma[i]):
-                    return s * self.phi(y_)[i]
+                def ev(t_, x_, i=i, s=sigma[i]):
+                    return s * self.phi(x_[:ny])[i]
                 ev.terminal, ev.direction = True, -1
                 events.append(ev)
-            sol = scipy.integrate.solve_ivp(lambda t_, y_, u=u: self.F(y_, u), (t, tf), y, method="DOP853",
-                                            rtol=1e-12, atol=1e-12, events=events)
-            y, t = sol.y[:, -1], sol.t[-1]
-            if sol.status == 1 and t < tf:
-                fired = [i for i in range(self.m) if sol.t_events[i].size]
-                for i in fired:
-                    sigma[i] = -sigma[i]
-                continue
-            break
-        return y
+            sol = scipy.integrate.solve_ivp(rhs, (t, T), x, method="DOP853", rtol=1e-12, atol=1e-12,
+                                            events=events)
+            x, t = sol.y[:, -1].copy(), sol.t[-1]
+            if not (sol.status == 1 and t < T):
+                break
+            for i in [i for i in range(self.m) if sol.t_events[i].size]:
+                yy = x[:ny]
+                Fm = np.array(self.F(yy, self.controls(sigma)), float)
+                sigma[i] = -sigma[i]
+                Fp = np.array(self.F(yy, self.controls(sigma)), float)
+                g = np.array(self.dphi(yy), float)[i]
+                P = x[ny:].reshape(ny, k)
+                P = P + np.outer(Fp - Fm, g @ P) / (g @ Fm)
+                x[ny:] = P.ravel()
+        return x[:ny], x[ny:].reshape(ny, k), sigma
 
-    def __call__(self, x):
-        lam0, tf = x[:self.n], x[self.n]
-        y = self.endpoint(lam0, tf)
-        y0 = np.concatenate([self.w0, lam0])
-        sigma0 = np.where(np.array(self.phi(y0)) >= 0, 1, -1)
-        return np.concatenate([y[:self.n] - self.wf, [self.H(y0, self.controls(sigma0)) - 1.0]])
+    def __call__(self, z):
+        n, ny, N = self.n, self.ny, self.N
+        lam0, tf = z[:n], z[n]
+        ys = [np.concatenate([self.w0, lam0])] + [z[n + 1 + j * ny: n + 1 + (j + 1) * ny]
+                                                 for j in range(N - 1)]
+        size = n + 1 + ny * (N - 1)
+        r, J = np.empty(size), np.zeros((size, size))
+        for k in range(N):
+            Phi0 = np.vstack([np.zeros((n, n)), np.eye(n)]) if k == 0 else np.eye(ny)
+            y1, P, sigma = self.segment(ys[k], tf / N, Phi0)
+            rows = slice(k * ny, k * ny + (ny if k < N - 1 else n))
+            nr = rows.stop - rows.start
+            r[rows] = (y1 - ys[k + 1]) if k < N - 1 else (y1[:n] - self.wf)
+            cols = slice(0, n) if k == 0 else slice(n + 1 + (k - 1) * ny, n + 1 + k * ny)
+            J[rows, cols] = P[:nr]
+            J[rows, n] = np.array(self.F(y1, self.controls(sigma)), float)[:nr] / N
+            if k < N - 1:
+                J[rows, n + 1 + k * ny: n + 1 + (k + 1) * ny] -= np.eye(ny)
+        y0 = ys[0]
+        s0 = np.where(np.array(self.phi(y0)) >= 0, 1, -1)
+        r[-1] = self.H(y0, self.controls(s0)) - 1.0
+        J[-1, :n] = np.array(self.F(y0, self.controls(s0)), float)[:n]
+        return r, J
+
+
+def plain_newton(S, z, tol=1e-10, maxit=10):
+    for k in range(maxit):
+        r, J = S(z)
+        if np.linalg.norm(r) < tol:
+            return z, k, np.linalg.norm(r)
+        z = z - np.linalg.solve(J, r)
+    return z, maxit, np.linalg.norm(S(z)[0])
 
 
 def main() -> None:
@@ -124,31 +172,27 @@ def main() -> None:
                                        "tf_end": res.points[-1].extremal.tf}
         if predictor == "tangent":
             ref = res
-    # plain SciPy, first steps
-    plain = PlainScipyShooting(model, flow.with_parameters({"I": I0}).values)
-    x_prev = None
-    x = np.r_[ext.costate0, ext.tf]
-    xs = [x]
+    # plain SciPy, first steps: the same method (secant predictor, Newton with the exact Jacobian)
+    zs = [z0]
     t = time.perf_counter()
     devs = []
-    nfev = 0
+    iters = 0
     for k in range(1, args.scipy_steps + 1):
         I = I0 + k * h
         plain = PlainScipyShooting(model, flow.with_parameters({"I": I}).values)
-        guess = xs[-1] + (xs[-1] - xs[-2]) if len(xs) > 1 else xs[-1]
-        sol = scipy.optimize.root(plain, guess, method="hybr", options={"xtol": 1e-13})
-        nfev += sol.nfev
-        xs.append(sol.x)
+        guess = zs[-1] + (zs[-1] - zs[-2]) if len(zs) > 1 else zs[-1]
+        zk, it, res_norm = plain_newton(plain, guess)
+        iters += it
+        zs.append(zk)
         ours = next(p for p in ref.points if abs(p.value - I) < 1e-12)
-        devs.append(abs(sol.x[-1] - ours.extremal.tf))
-        print(f"  scipy step {k}: I = {I:.4f}  t_f = {sol.x[-1]:.10f}  |S| = "
-              f"{np.linalg.norm(sol.fun):.1e}  |t_f - ours| = {devs[-1]:.1e}  nfev = {sol.nfev}")
+        devs.append(abs(zk[model.n] - ours.extremal.tf))
+        print(f"  scipy step {k}: I = {I:.4f}  t_f = {zk[model.n]:.10f}  |S| = {res_norm:.1e}  "
+              f"|t_f - ours| = {devs[-1]:.1e}  Newton iterations {it}")
     dts = time.perf_counter() - t
-    del x_prev
     per = dts / args.scipy_steps
     ours_per = out["pmp_shoot"]["tangent"]["seconds"] / max(out["pmp_shoot"]["tangent"]["steps"], 1)
     print(f"plain scipy: {args.scipy_steps} steps in {dts:.2f} s ({per:.2f} s/step, "
-          f"{nfev / args.scipy_steps:.0f} S evaluations/step); {args.steps} steps would take "
+          f"{iters / args.scipy_steps:.1f} Newton iterations/step); {args.steps} steps would take "
           f"~{per * args.steps:.0f} s")
     print(f"speed-up per step: {per / ours_per:.0f}x; max |t_f(scipy) - t_f(pmp_shoot)| = {max(devs):.1e}")
     out["scipy"] = {"steps": args.scipy_steps, "seconds": dts, "seconds_per_step": per,
