@@ -25,6 +25,10 @@ def add_options(p: argparse.ArgumentParser) -> None:
                    help="smallest regularization eps of the homotopy (default 1e-6)")
     g.add_argument("--jsonl", metavar="FILE", default=None,
                    help="append every member as a JSON line; an existing file is resumed")
+    g.add_argument("--bang-singular", action="store_true",
+                   help="also shoot the finite bang-singular structure of the last member "
+                        "(u3 = u3_sing on its singular arcs, junction conditions at the entries; "
+                        "least squares when over-determined) and report it under 'bang_singular'")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -89,10 +93,10 @@ def run(args: argparse.Namespace) -> int:
             eps_all = [e for e in eps_all if e < members[-1]["eps"] * (1 - 1e-9)]
             print(f"resuming from eps = {members[-1]['eps']:.3g}", file=sys.stderr)
     t0 = time.perf_counter()
-    steps = continue_eps(flow, z, sh.fractions, eps_all, nodes_for=default_nodes, jsonl=args.jsonl,
-                         log=None if args.quiet else
-                         (lambda s: print(f"[{time.perf_counter() - t0:7.1f} s] {s}", file=sys.stderr,
-                                          flush=True)))
+    steps = [] if not eps_all else continue_eps(  # nothing left when a resumed run is complete
+        flow, z, sh.fractions, eps_all, nodes_for=default_nodes, jsonl=args.jsonl,
+        log=None if args.quiet else
+        (lambda s: print(f"[{time.perf_counter() - t0:7.1f} s] {s}", file=sys.stderr, flush=True)))
     members += [s.member.to_dict() for s in steps if s.member is not None and s.report.converged]
     failed = [s for s in steps if not s.report.converged]
     summary = summarize(members, 9.254699 if model.name == "underwater_vehicle" else None)
@@ -111,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
     print(("converged: " if ok else "NOT converged: ")
           + (f"{len(members)} regularized extremals, smallest eps = {final['eps']:.2e}" if final
              else "no regularized extremal") + (f"; stopped: {failed[0].report.reason}" if failed else ""))
+    candidate = None
+    if getattr(args, "bang_singular", False) and final is not None:
+        candidate = _bang_singular(model, flow, final, ex, args.quiet)
     if args.json and final is not None:
         doc = {"schema": "pmp_shoot.bang_singular/1", "model": model.name,
                "parameters": final["parameters"], "converged": ok, "tf": final["tf"],
@@ -122,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
                "sequence": summary["sequence"], "extrapolation": ex,
                "node_fractions": final["node_fractions"], "node_values": final["node_values"],
                "eps": final["eps"]}
+        if candidate is not None:
+            doc["bang_singular"] = candidate
         from ..extremal import _jsonable
 
         Path(args.json).write_text(json.dumps(_jsonable(doc), indent=1) + "\n")
@@ -130,3 +139,24 @@ def run(args: argparse.Namespace) -> int:
 
         plot_fig5(model, final, args.plot)
     return EXIT_OK if ok else EXIT_NOT_CONVERGED
+
+
+def _bang_singular(model, flow, member: dict, extrapolation: dict, quiet: bool) -> dict:
+    """The bang-singular candidate of a regularized member (`pmp_shoot.bangsingular`): its arc
+    sequence, solved by Newton (square) or least squares (over-determined); a JSON record."""
+    from ..bangsingular import from_regularized, solve_structure
+    from ..regularization import start_from
+
+    rs, rz = start_from(flow, member)
+    shoot, z0 = from_regularized(model, rs, rz, min_singular=0.05)
+    res = solve_structure(shoot, z0, max_nfev=100)
+    doc = res.to_dict(shoot)
+    doc.pop("history", None)
+    doc["eps_of_structure"] = member["eps"]
+    if extrapolation.get("limit") is not None:
+        doc["tf_minus_regularized_limit"] = res.tf - extrapolation["limit"]
+    if not quiet:
+        print(f"bang-singular candidate (structure of eps = {member['eps']:.2e}): {res.reason}; "
+              f"{res.equations} equations, {res.unknowns} unknowns, rank {res.rank}, "
+              f"t_f = {res.tf:.8f}")
+    return doc

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from ..model import ControlAffineModel, ModelError
 from .double_integrator import MODEL as DOUBLE_INTEGRATOR
+from .singular_tracking import MODEL as SINGULAR_TRACKING
 from .underwater import MODEL as UNDERWATER_VEHICLE
 
 MODELS: dict[str, ControlAffineModel] = {
     UNDERWATER_VEHICLE.name: UNDERWATER_VEHICLE,
     DOUBLE_INTEGRATOR.name: DOUBLE_INTEGRATOR,
+    SINGULAR_TRACKING.name: SINGULAR_TRACKING,
 }
 
 
