@@ -41,7 +41,7 @@ import numpy as np
 
 from .hamiltonian import MODE_BANG, MODE_SPECIAL
 from .model import ControlAffineModel
-from .shooting import NewtonReport, ShootingError, newton
+from .shooting import NewtonReport, NodeLayout, ShootingError, newton
 from .singular import EPS_NAME, SingularKernels, regularization_penalty, singular_flow
 
 _PSI_TEXT = {"smooth": "psi(u) = 2 b^2 (1 - sqrt(1 - (u/b)^2)), u = s / sqrt(1 + (s/b)^2), "
@@ -118,7 +118,7 @@ class RegularizedFlow:
 
 
 @dataclass
-class RegularizedShooting:
+class RegularizedShooting(NodeLayout):
     """Multiple shooting for the regularized problem: z = (lambda0, t_f, y_1, ..., y_{N-1}).
 
     S(z) = (continuity at the nodes, w(t_f) - wf, H_eps(y0) - 1), with the exact Jacobian (the
@@ -127,22 +127,6 @@ class RegularizedShooting:
 
     flow: RegularizedFlow
     fractions: np.ndarray
-
-    @property
-    def nodes(self) -> int:
-        return len(self.fractions) - 1
-
-    @property
-    def size(self) -> int:
-        return self.flow.n + 1 + self.flow.ny * (self.nodes - 1)
-
-    def unpack(self, z: np.ndarray) -> tuple[np.ndarray, float, list[np.ndarray]]:
-        n, ny = self.flow.n, self.flow.ny
-        lam0, tf = z[:n], float(z[n])
-        ys = [np.concatenate([self.flow.w0, lam0])]
-        for k in range(self.nodes - 1):
-            ys.append(z[n + 1 + k * ny: n + 1 + (k + 1) * ny])
-        return lam0, tf, ys
 
     def __call__(self, z: np.ndarray, jacobian: bool = False, sparse: bool = False):
         """S(z), and dS/dz if ``jacobian`` (a scipy.sparse CSC matrix if ``sparse``)."""

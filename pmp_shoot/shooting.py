@@ -36,16 +36,14 @@ class ShootingError(RuntimeError):
     """The shooting function cannot be evaluated (the integration failed)."""
 
 
-@dataclass
-class ShootingFunction:
-    """S(z) for simple (nodes=1) or multiple shooting, with its exact Jacobian.
+class NodeLayout:
+    """The unknowns z = (lambda0, t_f, y_1, ..., y_{N-1}) of shooting with nodes at t = s_k t_f.
 
-    The unknown vector is z = (lambda0, t_f, y_1, ..., y_{N-1}) with y_k the state-costate
-    vector at t = s_k t_f.
+    Shared by every shooting formulation that has ``flow`` (with n, ny, w0) and ``fractions``.
     """
 
     flow: HamiltonianFlow
-    fractions: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0]))
+    fractions: np.ndarray
 
     @property
     def nodes(self) -> int:
@@ -62,6 +60,18 @@ class ShootingFunction:
         for k in range(self.nodes - 1):
             ys.append(z[n + 1 + k * ny: n + 1 + (k + 1) * ny])
         return lam0, tf, ys
+
+
+@dataclass
+class ShootingFunction(NodeLayout):
+    """S(z) for simple (nodes=1) or multiple shooting, with its exact Jacobian.
+
+    The unknown vector is z = (lambda0, t_f, y_1, ..., y_{N-1}) with y_k the state-costate
+    vector at t = s_k t_f.
+    """
+
+    flow: HamiltonianFlow
+    fractions: np.ndarray = field(default_factory=lambda: np.array([0.0, 1.0]))
 
     def initial_vector(self, lam0: Sequence[float], tf: float) -> np.ndarray:
         """z for given lambda0 and t_f, node values from integrating the guess."""
