@@ -108,7 +108,11 @@ def _structure(sigma_start, sw: list[tuple[float, int]], names, tf: float, merge
         else:
             instants.append([i])
             last_t = t
-    return Structure(tuple(int(v) for v in sigma_start), tuple(tuple(sorted(x)) for x in instants),
+    # a control switching an even number of times within one instant has an arc of zero length
+    # there (e.g. phi_2 grazing zero where u1 switches at t_f/2): no switch, not a structure
+    instants = [[i for i in sorted(set(x)) if x.count(i) % 2] for x in instants]
+    instants = [x for x in instants if x]
+    return Structure(tuple(int(v) for v in sigma_start), tuple(tuple(x) for x in instants),
                      tuple(names))
 
 
@@ -793,13 +797,18 @@ class Homotopy:
         mons = _monitors(last, fl)
         same = [c for c in mons
                 if c["kind"] == cand["kind"] and c["value"] <= 10 * abs(cand["value"]) + 1e-12]
-        if cand["kind"] == "arc":
-            same = [c for c in same if c["value"] <= 1.5 * cand["value"] + 1e-12]
-            tries = [self._switching_time_form(last, [], remove=[(c["ends"][0], c["ends"][1], c["index"])
-                                                                 for c in same])]
-        else:
-            widths = (5e-6, 1e-4, 1e-3, 1e-2) if cand["kind"] == "slope" else (5e-6,)
-            tries = [self._switching_time_form(last, same, w) for w in widths]
+        try:
+            if cand["kind"] == "arc":
+                same = [c for c in same if c["value"] <= 1.5 * cand["value"] + 1e-12]
+                tries = [self._switching_time_form(last, [], remove=[(c["ends"][0], c["ends"][1],
+                                                                      c["index"]) for c in same])]
+            else:
+                widths = (5e-6, 1e-4, 1e-3, 1e-2) if cand["kind"] == "slope" else (5e-6,)
+                tries = [self._switching_time_form(last, same, w) for w in widths]
+        except ValueError:
+            # the degeneracies overlap (e.g. two short arcs sharing a switch): no formulation
+            # with a consistent switch sequence -- the crossing fails and is reported
+            return None
         got = None
         for form, z0 in tries:
             for f in (1.0, 0.3, 3.0, 0.1, 10.0, 0.03):

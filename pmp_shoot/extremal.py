@@ -187,20 +187,32 @@ MERGE_TOL = 1e-8
 
 
 def merge_simultaneous(switches: list, tf: float, tol: float = MERGE_TOL) -> list:
-    """Switches of different controls within ``tol * max(1, t_f)`` made one group (simultaneous)."""
+    """Switches within ``tol * max(1, t_f)`` of each other made one instant.
+
+    In a cluster of switches closer than that, a control that switches an even number of times
+    does not switch at all (a flicker of phi_i ~ 0 at a shooting node, for example) and one that
+    switches an odd number of times switches once; the survivors form one group, marked
+    simultaneous when there are several.
+    """
     from dataclasses import replace
 
     out: list = []
-    for sw in switches:
-        prev = out[-1] if out else None
-        if (prev is not None and sw.t - prev.t <= tol * max(1.0, tf) and sw.group != prev.group
-                and all(o.control != sw.control for o in out if o.group == prev.group)):
-            members = [k for k, o in enumerate(out) if o.group == prev.group]
-            for k in members:
-                out[k] = replace(out[k], simultaneous=True)
-            out.append(replace(sw, group=prev.group, simultaneous=True))
-        else:
-            out.append(sw)
+    k = 0
+    while k < len(switches):
+        j = k
+        while j + 1 < len(switches) and switches[j + 1].t - switches[k].t <= tol * max(1.0, tf):
+            j += 1
+        cluster = switches[k:j + 1]
+        first: dict[int, object] = {}
+        count: dict[int, int] = {}
+        for sw in cluster:
+            first.setdefault(sw.control, sw)
+            count[sw.control] = count.get(sw.control, 0) + 1
+        keep = [first[c] for c in first if count[c] % 2 == 1]
+        group = cluster[0].group
+        for sw in keep:
+            out.append(replace(sw, group=group, simultaneous=len(keep) > 1))
+        k = j + 1
     return out
 
 

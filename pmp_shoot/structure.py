@@ -19,6 +19,11 @@ linearly interpolated switching-function estimate sigma when that zero lies in t
 control is bang).  An interior run between two bang runs of the same sign is an unresolved short
 bang arc of the opposite sign (an arc shorter than the grid can show): it becomes that arc, with
 the length and centre that keep the impulse.
+
+Controls at the grid points (a transcription with ``control_scheme`` "nodal") are read as the
+piecewise-constant control on the dual cells [t_j - h/2, t_j + h/2] (`Transcription.control_edges`),
+whose lengths are the trapezoidal weights with which the scheme integrates them, and sigma_j as
+the switching-function estimate at t_j.
 """
 
 from __future__ import annotations
@@ -299,14 +304,16 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
 
 def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
                      min_singular: float | None = None, refine: bool = True) -> Structure:
-    """The arcs of every control of a transcription (see `detect_control`)."""
+    """The arcs of every control of a transcription (see `detect_control`); nodal controls on
+    their dual cells (see the module docstring)."""
     from .models import get_model
 
     names = get_model(tr.model).controls
+    edges = getattr(tr, "control_edges", tr.t)
     out = []
     for i, name in enumerate(names):
         sig = tr.switching[:, i] if tr.switching.size else None
-        out.append(detect_control(tr.t, tr.controls[:, i], float(tr.lower[i]), float(tr.upper[i]),
+        out.append(detect_control(edges, tr.controls[:, i], float(tr.lower[i]), float(tr.upper[i]),
                                   sig, name=name, bound_tol=bound_tol, min_singular=min_singular,
                                   refine=refine))
     return Structure(out, float(tr.tf), int(tr.grid))

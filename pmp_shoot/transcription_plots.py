@@ -28,12 +28,16 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
     names = model.state_names
     fig, axes = plt.subplots(2, max(m, 3), figsize=(4.6 * max(m, 3), 7.2), squeeze=False)
     pars = ", ".join(f"{k} = {v:g}" for k, v in tr.parameters.items() if k in ("I", "b3", "b"))
-    fig.suptitle(f"Heun transcription, N = {tr.grid}: {pars}, t_f = {tr.tf:.6f} ({tr.status})"
+    nodal = getattr(tr, "control_scheme", "cell") == "nodal"
+    fig.suptitle(f"Heun transcription{' (nodal controls)' if nodal else ''}, N = {tr.grid}: "
+                 f"{pars}, t_f = {tr.tf:.6f} ({tr.status})"
                  + (f"  -- {st.label}" if st else ""))
     tm = tr.cell_midpoints
+    tu = getattr(tr, "control_times", tm)        # where u and sigma live (grid points if nodal)
+    edges = getattr(tr, "control_edges", tr.t)
     for i in range(m):
         ax = axes[0, i]
-        ax.step(tr.t, np.r_[tr.controls[:, i], tr.controls[-1, i]], where="post", color="C0", lw=1.0)
+        ax.step(edges, np.r_[tr.controls[:, i], tr.controls[-1, i]], where="post", color="C0", lw=1.0)
         ax.set_ylim(tr.lower[i] * 1.2, tr.upper[i] * 1.2)
         ax.set_title(f"control {model.controls[i]}" + (f": {st.controls[i].sequence}" if st else ""))
         ax.set_xlabel("t")
@@ -41,7 +45,7 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
             for a in st.controls[i].singular_arcs:
                 ax.axvspan(a.t0, a.t1, color="C2", alpha=0.15, lw=0)
         ax2 = ax.twinx()
-        ax2.plot(tm, tr.switching[:, i], color="C1", lw=0.9)
+        ax2.plot(tu, tr.switching[:, i], color="C1", lw=0.9)
         ax2.axhline(0.0, color="k", lw=0.5)
         lim = float(np.max(np.abs(tr.switching[:, i]))) or 1.0
         ax2.set_ylim(-1.2 * lim, 1.2 * lim)

@@ -69,6 +69,7 @@ def shoot_from_transcription(tr: Transcription, model: ControlAffineModel, *, no
                          nodes=nodes, node_values=yk[1:], fractions=fractions,
                          attempts=[(nodes, report.reason)])
     ext.extra["warm_start"] = {"transcription_grid": tr.grid, "transcription_tf": tr.tf,
+                               "transcription_controls": getattr(tr, "control_scheme", "cell"),
                                "transcription_status": tr.status,
                                "costate0_estimate": [float(v) for v in tr.costate0]}
     return ext
@@ -79,17 +80,19 @@ def solve_from_transcription(model: ControlAffineModel, parameters: Mapping[str,
                              guess: InitialGuess | None = None, starts: int = 4,
                              nodes: Sequence[int] = (10, 20), tol: float = 1e-10,
                              verbose: bool = False, stream=None,
-                             transcription: Transcription | None = None) -> WarmStart:
+                             transcription: Transcription | None = None,
+                             controls: str = "cell") -> WarmStart:
     """transcription -> structure -> multiple shooting; the converged Extremal or the reason.
 
     ``nodes``: the multiple-shooting segment counts tried in turn until one converges.
+    ``controls``: the transcription's control scheme ("cell" or "nodal", `pmp_shoot.transcription`).
     """
     out = stream or sys.stderr
     t0 = time.perf_counter()
     tr = transcription
     if tr is None:
         tr = transcribe(model, parameters, grid=grid, grids=grids, guess=guess, starts=starts,
-                        verbose=verbose, stream=stream)
+                        verbose=verbose, stream=stream, controls=controls)
     t1 = time.perf_counter()
     st = detect_structure(tr)
     seconds = {"transcription": t1 - t0}

@@ -86,6 +86,8 @@ def main(argv=None) -> int:
     ap.add_argument("--save", default=None, help="write the finest transcription (with arrays) here")
     ap.add_argument("--scipy-grid", type=int, default=40)
     ap.add_argument("--progress", type=int, default=25)
+    ap.add_argument("--controls", choices=("cell", "nodal"), default="cell",
+                    help="Heun's controls: per cell (default) or at the grid points")
     a = ap.parse_args(argv)
     model = get_model("underwater_vehicle")
     values = model.parameter_values({"I": a.inertia, "b3": a.u3_bound})
@@ -96,24 +98,27 @@ def main(argv=None) -> int:
                "date": time.strftime("%Y-%m-%d %H:%M"), "load_average": os.getloadavg()[0]}
 
     def emit(rec: dict) -> None:
-        rec = {**rec, **machine, "I": a.inertia, "b3": a.u3_bound, "smoothing": a.smoothing}
+        rec = {**rec, **machine, "I": a.inertia, "b3": a.u3_bound, "smoothing": a.smoothing,
+               "controls": a.controls}
         print(json.dumps(rec), flush=True)
         with out.open("a") as fh:
             fh.write(json.dumps(rec) + "\n")
 
     tr = solve(model, values, grids=grids[:1], starts=a.starts, smoothing=a.smoothing,
-               max_iter=a.max_iter, progress=a.progress, verbose=True)
+               max_iter=a.max_iter, progress=a.progress, verbose=True, controls=a.controls)
     for N in grids:
         if N != tr.grid:
             t0 = time.perf_counter()
-            tr = solve_grid(model, values, N, interpolate_guess(tr, N), smoothing=a.smoothing,
-                            max_iter=a.max_iter, progress=a.progress)
+            tr = solve_grid(model, values, N, interpolate_guess(tr, N, controls=a.controls),
+                            smoothing=a.smoothing, max_iter=a.max_iter, progress=a.progress,
+                            controls=a.controls)
             wall = time.perf_counter() - t0
         else:
             wall = sum(h.get("total_seconds", h["seconds"]) for h in tr.history)
         st = detect_structure(tr) if tr.feasible else None
         emit({"solver": "ipopt", "grid": N, "tf": tr.tf, "status": tr.status,
               "iterations": tr.iterations, "ipopt_seconds": tr.seconds, "wall_seconds": wall,
+              "load_average_after": os.getloadavg()[0],
               "structure": {c.name: c.sequence for c in st.controls} if st else None,
               "singular_arcs": {c.name: len(c.singular_arcs) for c in st.controls} if st else None,
               "u1_switches": st.controls[0].switching_times if st else None})

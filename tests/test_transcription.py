@@ -279,3 +279,155 @@ def test_shipped_faster_extremal_is_admissible_and_faster():
                       atol=1e-14).y[:, -1]
     assert np.max(np.abs(w - [2.0, 1.0, 0.0, 0.0, 0.0, 0.0])) < 1e-8
     assert d["tf"] < 9.6362182028 - 8e-3 and d["converged"]
+
+
+# -- Heun with the controls at the grid points (controls="nodal") -------------------------------
+
+def test_nodal_costate_mapping_double_integrator():
+    """Same closed form (t_f = 2, lambda = (1, 1 - t), H = 1) with N + 1 nodal controls: sigma_j
+    estimates phi(t_j) = 1 - t_j at the grid points, with the maximum condition's sign."""
+    from pmp_shoot.models import get_model
+    from pmp_shoot.structure import detect_structure
+    from pmp_shoot.transcription import solve
+
+    model = get_model("double_integrator")
+    tr = solve(model, None, grids=[40], starts=1, controls="nodal")
+    assert tr.success and tr.control_scheme == "nodal"
+    assert tr.controls.shape == (41, 1) and tr.switching.shape == (41, 1)
+    assert tr.tf == pytest.approx(2.0, abs=1e-6)
+    h = tr.h
+    assert tr.costate0 == pytest.approx([1.0, 1.0], abs=h)      # not (-1, -1), not h (1, 1)
+    assert np.allclose(tr.costates[:, 1], 1.0 - tr.t, atol=h)
+    # the trapezoidal weights (h/2 at both ends) make sigma a node value of phi, ends included
+    assert np.allclose(tr.switching[:, 0], 1.0 - tr.control_times, atol=h ** 2)
+    bang = np.abs(tr.controls[:, 0]) > 0.5
+    assert np.all(tr.switching[bang, 0] * np.sign(tr.controls[bang, 0]) > 0)
+    assert np.allclose(tr.hamiltonian, 1.0, atol=h)
+    st = detect_structure(tr)
+    assert st["u"].sequence == "+-" and st["u"].switching_times == pytest.approx([1.0], abs=h)
+
+
+def test_nodal_and_cell_bracket_the_continuous_time_double_integrator():
+    """Odd N: the switch at t_f/2 falls inside a cell.  Per-cell controls are exact Heun for this
+    system, so the discrete optimum is the continuous problem restricted to N equal cells:
+    (N^2 - 1) h^2 / 4 = 1, t_f = 2 / sqrt(1 - 1/N^2) > 2.  Nodal controls integrate u_k with weight
+    h^2/2 in x1 but h/2 in x2, a consistency defect at the switch that the optimizer exploits:
+    (N^2 + 1) h^2 / 4 = 1, t_f = 2 / sqrt(1 + 1/N^2) < 2, below the continuous optimum."""
+    from pmp_shoot.models import get_model
+    from pmp_shoot.transcription import solve
+
+    model = get_model("double_integrator")
+    N = 21
+    cell = solve(model, None, grids=[N], starts=1)
+    nodal = solve(model, None, grids=[N], starts=1, controls="nodal")
+    assert cell.success and nodal.success
+    assert cell.tf == pytest.approx(2.0 / np.sqrt(1.0 - 1.0 / N ** 2), abs=1e-7)
+    assert nodal.tf == pytest.approx(2.0 / np.sqrt(1.0 + 1.0 / N ** 2), abs=1e-7)
+    assert nodal.tf < 2.0 < cell.tf
+
+
+def test_nodal_interpolation_and_json_round_trip(tmp_path):
+    from pmp_shoot.models import get_model
+    from pmp_shoot.transcription import (
+        controls_guess,
+        from_dict,
+        interpolate_guess,
+        solve_grid,
+        to_dict,
+    )
+
+    model = get_model("double_integrator")
+    g = controls_guess(model, model.parameter_values(None), 20, 2.0,
+                       lambda t: np.where(t < 1.0, 1.0, -1.0)[:, None], controls="nodal")
+    assert g.controls.shape == (21, 1)
+    # by hand: u_j = +1 (j < 10), -1 (j >= 10); x2 = h (9 - 0 - 10) = -0.1,
+    # x1 = -1 + h sum_k x2_k + h^2/2 sum_k u_k = -1 + 0.1 * 9.0 + 0 = -0.1
+    assert g.states[-1] == pytest.approx([-0.1, -0.1], abs=1e-12)
+    tr = solve_grid(model, None, 20, g, controls="nodal")
+    assert tr.success
+    fine = interpolate_guess(tr, 40, controls="nodal")
+    assert fine.controls.shape == (41, 1) and fine.switching.shape == (41, 1)
+    assert fine.controls[::2, 0] == pytest.approx(tr.controls[:, 0])    # nodes kept
+    cell = interpolate_guess(tr, 40)                                   # nodal -> cell controls
+    assert cell.controls.shape == (40, 1)
+    tr2 = solve_grid(model, None, 40, fine, controls="nodal")
+    assert tr2.success and tr2.tf == pytest.approx(2.0, abs=1e-6) and tr2.iterations < tr.iterations + 5
+    d = json.loads(json.dumps(to_dict(tr2, arrays=True, switching=False)))
+    assert d["control_scheme"] == "nodal" and len(d["arrays"]["controls"]["u"]) == 41
+    back = from_dict(d)
+    assert back.control_scheme == "nodal" and back.switching.shape == (41, 1)
+    # recomputed phi = lambda_k . g at the nodes: the multiplier estimate to O(h)
+    assert np.allclose(back.switching, tr2.switching, atol=2 * tr2.h)
+    with pytest.raises(ValueError, match="controls must be one of"):
+        solve_grid(model, None, 20, controls="stage")
+
+
+def test_nodal_vehicle_I2_warm_start(vehicle):
+    """Nodal transcription of the vehicle at I = 2 on small grids, then multiple shooting: the
+    same verified bang-bang extremal (t_f 9.6275238968 or Table 1's 9.6362182028)."""
+    from pmp_shoot.warmstart import solve_from_transcription
+
+    ws = solve_from_transcription(vehicle, {"I": 2.0}, grids=[100, 200], starts=2, controls="nodal")
+    tr = ws.transcription
+    assert tr.status == "Solve_Succeeded" and tr.control_scheme == "nodal"
+    assert ws.structure.bang_bang
+    assert ws.converged, ws.reason
+    ext = ws.extremal
+    assert ext.residual_norm < 1e-10 and ext.maximum_condition < 1e-9
+    assert abs(tr.tf - ext.tf) < 2 * tr.h
+    # measured: max |lambda(0) error| 0.059 (lambda5) at N = 200 (h = 0.048), 5.5e-3 relative;
+    # the cell scheme's worst lambda error on the same grid is 0.10 (O(h) for both)
+    assert np.max(np.abs(tr.costate0 - ext.costate0)) < 0.2 * tr.h * np.max(np.abs(ext.costate0))
+    assert ext.extra["warm_start"]["transcription_controls"] == "nodal"
+    u1 = ws.structure["u1"]
+    assert u1.sequence == "+-" and u1.switching_times == pytest.approx([tr.tf / 2], abs=tr.h)
+
+
+def test_cli_controls_option(capsys, tmp_path):
+    out_json = tmp_path / "n.json"
+    code, out, err = _cli(["transcribe", "--inertia", "2", "--grids", "50", "--grid", "50",
+                           "--starts", "1", "--controls", "nodal", "--json", str(out_json),
+                           "--arrays"], capsys)
+    assert code == 0, err
+    assert "(nodal controls)" in out
+    d = json.loads(out_json.read_text())
+    assert d["control_scheme"] == "nodal" and len(d["arrays"]["controls"]["u1"]) == 51
+    code, out, err = _cli(["transcribe", "--controls", "stage"], capsys)
+    assert code == 2 and "invalid choice" in err and len(err.strip().splitlines()) == 1
+    code, out, err = _cli(["solve", "--from-transcription", "--controls", "x"], capsys)
+    assert code == 2 and "invalid choice" in err
+
+
+def test_nodal_start_finds_faster_bang_bang_extremal_u3_bound_008(vehicle):
+    """I = 0.12, |u3| <= 0.08: a generic nodal start (seed 1) lands on a totally bang-bang
+    extremal with t_f = 9.74139 (u2 6 switches, u3 5 with u1 and u3 together at t_f/2), faster
+    than the 12-arc one of the cell pipeline's 4 starts (9.7597927661).  Independent check: the
+    bang arcs integrated by scipy with the paper's equations typed in reach w_f."""
+    from scipy.integrate import solve_ivp
+
+    from pmp_shoot.warmstart import solve_from_transcription
+
+    ws = solve_from_transcription(vehicle, {"I": 0.12, "b3": 0.08}, grids=[100, 200], starts=2,
+                                  controls="nodal")
+    assert ws.structure.bang_bang and ws.converged, ws.reason
+    ext = ws.extremal
+    assert ext.residual_norm < 1e-10 and ext.hamiltonian_drift < 1e-9
+    assert ext.maximum_condition < 1e-9
+    assert ext.tf < 9.7597927661 - 0.01
+    assert abs(ws.transcription.tf - ext.tf) < 2 * ws.transcription.h
+    m1, m3, inertia = 13.2, 25.6, 0.12
+
+    def f(t, w, u):
+        x, z, th, v1, v3, om = w
+        return [np.cos(th) * v1 + np.sin(th) * v3, np.cos(th) * v3 - np.sin(th) * v1, om,
+                -v3 * om * m3 / m1 + u[0] / m1, v1 * om * m1 / m3 + u[1] / m3,
+                v1 * v3 * (m3 - m1) / inertia + u[2] / inertia]
+
+    w = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    for a in ext.arcs:
+        assert [abs(v) for v in a.u] == pytest.approx([1.0, 1.0, 0.08])
+        if a.t1 > a.t0:
+            w = solve_ivp(f, (a.t0, a.t1), w, args=(a.u,), method="DOP853", rtol=1e-13,
+                          atol=1e-14).y[:, -1]
+    # measured 3e-8: the terminal state's sensitivity to the switching times is ~1e7
+    assert np.max(np.abs(w - [2.0, 1.0, 0.0, 0.0, 0.0, 0.0])) < 1e-6

@@ -32,6 +32,9 @@ def add_parser(sub) -> None:
                         "shoot from its costate estimates (pmp_shoot.warmstart)")
     p.add_argument("--grid", type=_grid_size, default=1000, metavar="N",
                    help="grid of --from-transcription (>= 10 cells; default %(default)s)")
+    from .transcribe import add_controls_option
+
+    add_controls_option(p)
     p.set_defaults(run=run)
 
 
@@ -39,6 +42,30 @@ def _grid_size(text: str) -> int:
     from .transcribe import grid_size
 
     return grid_size(text)
+
+
+def annotate_branch(ext) -> None:
+    """Record in ``ext.extra["branch"]`` which known extremal this is (`pmp_shoot.branches`)."""
+    from ..branches import identify
+
+    if ext.converged and ext.arcs:
+        ext.extra["branch"] = identify(ext).to_dict()
+
+
+def print_branch(ext, out=sys.stdout) -> None:
+    """One or two lines: the signature, the known extremal matched, a faster known one."""
+    from ..branches import signature_text
+
+    b = ext.extra.get("branch")
+    if not b:
+        return
+    what = f"known extremal: {b['match']}" if b["match"] else "not in the catalogue of known extremals"
+    print(f"branch: {signature_text(b['signature'])}   ({what})", file=out)
+    if b["best_known_tf"] is not None and b["best_known_tf"] < ext.tf - 1e-9:
+        from ..guess import shipped
+
+        print(f"note: a faster extremal is known for these parameters: {b['best_known']}, "
+              f"t_f = {b['best_known_tf']:.10f} (--guess {shipped(b['best_known_file'])})", file=out)
 
 
 def print_extremal(ext, out=sys.stdout) -> None:
@@ -62,6 +89,7 @@ def print_extremal(ext, out=sys.stdout) -> None:
         print(f"refinement: {ref['method']}: {ref['reason']}"
               + (f", condition number {ref['condition_number']:.1e}" if ref.get("converged") else ""),
               file=out)
+    print_branch(ext, out)
     print(f"method: {ext.method} shooting ({ext.nodes} segment{'s' if ext.nodes > 1 else ''}), "
           f"{ext.iterations} iterations, {ext.solve_seconds * 1e3:.1f} ms in all", file=out)
 
@@ -102,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     ext = solve_from_guess(model, guess.costate0, guess.tf, arcs=guess.arcs, flow=flow,
                            nodes=nodes, tol=args.tol,
                            fallback_nodes=None if args.multiple_shooting else 5)
+    annotate_branch(ext)
     if not args.quiet:
         print_extremal(ext)
     reason = ext.reason if ext.reason.startswith(("converged", "not converged")) else (

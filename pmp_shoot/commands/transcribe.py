@@ -34,6 +34,12 @@ def grid_list(text: str) -> list[int]:
     return vals
 
 
+def add_controls_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--controls", choices=("cell", "nodal"), default="cell",
+                   help="Heun's controls: one value per cell (cell, the default) or N+1 values at "
+                        "the grid points, u_k and u_{k+1} in the two stages (nodal)")
+
+
 def add_transcription_options(p: argparse.ArgumentParser, grid_default: int = 1000) -> None:
     p.add_argument("--grid", type=grid_size, default=grid_default, metavar="N",
                    help=f"number of grid cells of the finest grid (>= {MIN_GRID}; default %(default)s)")
@@ -50,6 +56,7 @@ def add_transcription_options(p: argparse.ArgumentParser, grid_default: int = 10
                    help="IPOPT iterations per grid (default 3000)")
     p.add_argument("--tf-max", type=positive_float, default=None, metavar="T",
                    help="upper bound on t_f (a request can be infeasible)")
+    add_controls_option(p)
     p.add_argument("--progress", type=positive_int, default=None, metavar="K",
                    help="print a progress line every K IPOPT iterations (default: 25 when the "
                         "finest grid has >= 5000 cells, else none)")
@@ -91,7 +98,8 @@ def _transcribe(args: argparse.Namespace, model, overrides: dict, stream):
     progress = args.progress if args.progress is not None else (25 if finest >= 5000 else 0)
     return solve(model, values, grid=args.grid, grids=grids, starts=args.starts, seed=args.seed,
                  smoothing=args.smoothing, max_iter=args.max_iter, tf_max=args.tf_max,
-                 progress=progress, stream=stream, verbose=True)
+                 progress=progress, stream=stream, verbose=True,
+                 controls=getattr(args, "controls", "cell"))
 
 
 def print_transcription(tr, st, out=None) -> None:
@@ -119,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
     if st is not None and not args.quiet:
         print_transcription(tr, st)
     word = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "acceptable (not optimal)"}
-    print(f"transcription N = {tr.grid}: {word.get(tr.status, 'FAILED')}: IPOPT {tr.status}, "
+    nodal = " (nodal controls)" if getattr(tr, "control_scheme", "cell") == "nodal" else ""
+    print(f"transcription N = {tr.grid}{nodal}: {word.get(tr.status, 'FAILED')}: IPOPT {tr.status}, "
           f"t_f = {tr.tf:.8f}" + (f", {st.label}" if st else ""))
     if args.json:
         d = to_dict(tr, st.to_dict() if st else None, arrays=args.arrays)
@@ -138,10 +147,11 @@ def run_from_transcription(args: argparse.Namespace, model, overrides: dict) -> 
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK
     from ..integrate import HamiltonianFlow
     from ..warmstart import solve_from_transcription
-    from .solve import print_extremal
+    from .solve import annotate_branch, print_extremal
 
     ns = argparse.Namespace(grid=args.grid, grids=None, starts=4, seed=0, smoothing=0.0,
-                            max_iter=3000, tf_max=None, progress=None)
+                            max_iter=3000, tf_max=None, progress=None,
+                            controls=getattr(args, "controls", "cell"))
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     tr = _transcribe(ns, model, overrides, sys.stderr)
@@ -150,6 +160,8 @@ def run_from_transcription(args: argparse.Namespace, model, overrides: dict) -> 
     if not args.quiet:
         print_transcription(tr, ws.structure)
     ext = ws.extremal
+    if ext is not None:
+        annotate_branch(ext)
     if ext is not None and not args.quiet:
         print_extremal(ext)
     print(("converged: " if ws.converged else "NOT converged: ") + ws.reason.replace("converged: ", "")

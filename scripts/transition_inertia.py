@@ -1,0 +1,137 @@
+"""The paper's Fig. 6 / Remark 4.2: I*, the inertia below which u3-singular arcs appear (|u_i| <= 1).
+
+One command, two estimates (the paper gives no value):
+
+1. direct: Heun transcriptions (IPOPT, N = --grid) swept over I from 2 down to 0.12, forward and
+   backward (warm-started from the neighbour) and from the generic cold starts at every value, the
+   best t_f kept; the structure of u3 (singular arcs of at least 6 grid cells) bisected to --width
+   between the smallest totally bang-bang I and the largest bang-singular I; both ends re-solved on
+   2N (a singular arc keeps its length, a grid artefact shrinks);
+2. indirect: the bang-bang extremal at the bang-bang end of the bracket shot from its
+   transcription (`pmp_shoot.warmstart`), then followed downwards in I by `pmp_shoot.continuation`
+   until the bang-bang branch ends.
+
+Writes OUT/sweep.jsonl (+ OUT/transcriptions/, resumable), OUT/start_extremal.json,
+OUT/homotopy/path.jsonl (resumable), OUT/summary.json and OUT/inertia_transition.png.
+
+    python scripts/transition_inertia.py [--out out/transition_inertia] [--grid 1000] [--resume]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pmp_shoot.continuation import load_run, read_path, run_homotopy
+from pmp_shoot.integrate import HamiltonianFlow
+from pmp_shoot.models import get_model
+from pmp_shoot.shooting import ShootingFunction
+from pmp_shoot.transition import StructureSweep, artefact_verdict, finite, plot_sweep
+from pmp_shoot.warmstart import shoot_from_transcription
+
+VALUES = (2.0, 1.5, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.12)
+
+
+def indirect(sw: StructureSweep, out: Path, i0: float, i1: float, steps: int, resume: bool) -> dict:
+    """Shoot the transcription at I = i0 and continue the extremal towards i1."""
+    model = get_model("underwater_vehicle")
+    _, tr = sw.best(i0)
+    sfile = out / "start_extremal.json"
+    t0 = time.perf_counter()
+    if resume and sfile.is_file():
+        start = json.loads(sfile.read_text())
+    else:
+        start = shoot_from_transcription(tr, model, nodes=10).to_dict()
+        sfile.write_text(json.dumps(start, indent=1) + "\n")
+    print(f"start extremal at I = {i0:g}: converged {start['converged']}, t_f = {start['tf']:.10f}, "
+          f"|S| = {start['residual_norm']:.1e}, max|H-1| = {start['hamiltonian_drift']:.1e}, "
+          f"{time.perf_counter() - t0:.1f} s")
+    if not start["converged"]:
+        return {"start_tf": start["tf"], "status": "start not converged", "reason": start["reason"]}
+    flow = HamiltonianFlow(model, {"I": i0, "b3": 1.0})
+    shoot = ShootingFunction(flow, np.array(start["extra"]["node_fractions"]))
+    z0 = np.concatenate([start["costate0"], [start["tf"]],
+                         *[np.array(v) for v in start["extra"]["node_values"]]])
+    hdir = out / "homotopy"
+    if resume and read_path(hdir / "path.jsonl"):
+        z0 = None
+    run_homotopy(shoot, "I", z0, i0, i1, hdir, steps=steps, resume=resume)
+    recs, summ = load_run(hdir)
+    changes = [c for r in recs for c in (r["continuation"].get("changes") or []) if not c.get("transient")]
+    res = {"start_I": i0, "start_tf": start["tf"], "start_residual": start["residual_norm"],
+           "start_structure": recs[0]["continuation"]["structure"] if recs else None,
+           "status": summ["status"] if summ else None, "reason": summ["reason"] if summ else None,
+           "reached": recs[-1]["continuation"]["value"] if recs else None,
+           "tf_reached": recs[-1]["tf"] if recs else None, "points": len(recs),
+           "changes": [{k: c[k] for k in ("value", "bracket", "kind", "description")} for c in changes],
+           "path": [(r["continuation"]["value"], r["tf"]) for r in recs]}
+    print(f"indirect: {len(recs)} points, I {i0:g} -> {res['reached']}: {res['status']}: {res['reason']}")
+    for c in res["changes"]:
+        print(f"  I = {c['value']:.8f} {c['kind']}: {c['description']}")
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="out/transition_inertia")
+    ap.add_argument("--grid", type=int, default=1000)
+    ap.add_argument("--controls", choices=("cell", "nodal"), default="cell")
+    ap.add_argument("--values", default=",".join(f"{v:g}" for v in VALUES))
+    ap.add_argument("--width", type=float, default=0.01, help="bracket width of the bisection")
+    ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--no-homotopy", action="store_true")
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args()
+    out = Path(args.out)
+    values = [float(v) for v in args.values.split(",")]
+    t0 = time.perf_counter()
+    sw = StructureSweep(get_model("underwater_vehicle"), "I", {"b3": 1.0}, out, grid=args.grid,
+                        controls=args.controls, min_cells=6, resume=args.resume)
+    print(f"sweep of transcriptions in I (|u_i| <= 1), N = {args.grid} ({args.controls})")
+    sw.sweep(values, cold=True)
+    br = sw.bracket(values, args.width)
+    checks = sw.grid_check([br["bang_bang_side"], br["singular_side"]]) if br else []
+    for c in checks:
+        c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
+    direct_s = time.perf_counter() - t0
+    best_all = [sw.best(v)[0] for v in sorted({r["value"] for r in sw.records if r["grid"] == args.grid},
+                                              reverse=True) if sw.best(v)]
+    print("I         t_f (best)     u3 structure")
+    for r in best_all:
+        kind = ("bang-bang" if r["bang_bang"] else
+                f"{r['singular_arcs']} singular, length {r['singular_length']:.4f}")
+        print(f"{r['value']:<9.5g} {r['tf']:.8f}  {r['sequences']['u3'][:40]:<40} {kind}  ({r['start']})")
+    if br:
+        print(f"direct: I* in [{br['bracket'][0]:.5f}, {br['bracket'][1]:.5f}] (N = {args.grid})")
+    for c in checks:
+        li = c["fine"]["longest_interior"]
+        print(f"  grid check I = {c['value']:.5f}: N = {c['fine']['grid']} t_f = {c['fine']['tf']:.8f}, "
+              f"u3 singular arcs {c['fine']['singular_arcs']} (length {c['fine']['singular_length']:.4f}), "
+              f"longest interior run {li['cells'] if li else 0} cells: {c['verdict']}")
+    hom = None
+    if br and not args.no_homotopy:
+        hom = indirect(sw, out, br["bang_bang_side"], min(values), args.steps, args.resume)
+    summary = finite({
+        "schema": "pmp_shoot.transition_inertia/1", "b3": 1.0, "grid": args.grid,
+        "controls": args.controls,
+        "direct": {"bracket": br["bracket"] if br else None, "estimate": br["estimate"] if br else None,
+                   "bang_bang_side": br["bang_bang_record"] if br else None,
+                   "singular_side": br["singular_record"] if br else None, "grid_check": checks,
+                   "best": [{k: r[k] for k in ("value", "tf", "start", "bang_bang", "singular_arcs",
+                                               "singular_length", "sequences")} for r in best_all],
+                   "seconds": direct_s},
+        "indirect": hom})
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / "inertia_transition.png",
+                     param_label="I", bracket=br["bracket"] if br else None,
+                     path_points=(hom or {}).get("path") or (),
+                     title="|u_i| <= 1: structure against the inertia I (Fig. 6)")
+    print(f"summary: {out / 'summary.json'}; figure: {png}; {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
