@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from .extremal import Extremal, arcs_from_switches, symmetry_report, trajectory
+from .extremal import Extremal, _jsonable, arcs_from_switches, symmetry_report, trajectory
 from .integrate import HamiltonianFlow
 from .shooting import ShootingError, ShootingFunction
 
@@ -515,21 +515,6 @@ class PathPoint:
         return _jsonable(d)
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 def _clean(d: dict) -> dict:
