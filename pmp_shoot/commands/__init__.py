@@ -48,21 +48,25 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
                    help="any model parameter, e.g. --param m1=13.2 (repeatable)")
 
 
-def parameter_overrides(args: argparse.Namespace) -> dict[str, float]:
-    """The parameter overrides given on the command line (validated by the model later)."""
+def parameter_overrides(args: argparse.Namespace, attr: str = "param") -> dict[str, float]:
+    """The parameter overrides given on the command line (validated by the model later).
+
+    ``attr`` names the repeatable NAME=VALUE option (``--param``; ``--set`` for continue).
+    """
     from ..cli import InputError
 
+    flag = "--" + attr.replace("_", "-")
     out: dict[str, float] = {}
     if getattr(args, "inertia", None) is not None:
         out["I"] = args.inertia
     if getattr(args, "u3_bound", None) is not None:
         out["b3"] = args.u3_bound
-    for item in getattr(args, "param", []) or []:
+    for item in getattr(args, attr, []) or []:
         if "=" not in item:
-            raise InputError(f"--param expects NAME=VALUE, got '{item}'")
+            raise InputError(f"{flag} expects NAME=VALUE, got '{item}'")
         k, v = item.split("=", 1)
         try:
             out[k.strip()] = float(v)
         except ValueError:
-            raise InputError(f"--param {k}: expected a number, got '{v}'") from None
+            raise InputError(f"{flag} {k}: expected a number, got '{v}'") from None
     return out

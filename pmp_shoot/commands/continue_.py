@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from . import finite_float, positive_int
+from . import finite_float, parameter_overrides, positive_int
 
 
 def add_parser(sub) -> None:
@@ -41,25 +41,6 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def _overrides(args: argparse.Namespace) -> dict[str, float]:
-    from ..cli import InputError
-
-    out: dict[str, float] = {}
-    if args.inertia is not None:
-        out["I"] = args.inertia
-    if args.u3_bound is not None:
-        out["b3"] = args.u3_bound
-    for item in args.set:
-        if "=" not in item:
-            raise InputError(f"--set expects NAME=VALUE, got '{item}'")
-        k, v = item.split("=", 1)
-        try:
-            out[k.strip()] = float(v)
-        except ValueError:
-            raise InputError(f"--set {k}: expected a number, got '{v}'") from None
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -77,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                          f"(parameters: {', '.join(model.parameter_names)})")
     if args.start == args.target:
         raise InputError("--from and --to are equal: nothing to continue")
-    overrides = {model.canonical(k): v for k, v in _overrides(args).items()}
+    overrides = {model.canonical(k): v for k, v in parameter_overrides(args, "set").items()}
     if name in overrides:
         raise InputError(f"'{args.param}' is the continuation parameter: do not also fix it")
     out = Path(args.out)
