@@ -158,7 +158,23 @@ def _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v):
 
 @_njit(cache=True)
 def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
-    """Coefficients of the 7th order interpolant of the y part over the last step."""
+    """Coefficients of the 7th order interpolant of the whole y part over the last step."""
+    _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp)
+    for j in range(NY):
+        _dense_row(z, znew, f0, h, K, Fd, j)
+
+
+@_njit(cache=True)
+def _dense_coefficients_switch(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
+    """The interpolant's coefficients only for the entries the switching functions read."""
+    _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp)
+    for jj in range(SWITCH_DEPS.shape[0]):
+        _dense_row(z, znew, f0, h, K, Fd, SWITCH_DEPS[jj])
+
+
+@_njit(cache=True)
+def _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp):
+    """The three extra stages of DOP853's dense output (the whole y part)."""
     for s in range(_RK_NS + 1, 16):
         for j in range(NY):
             tmp[j] = z[j]
@@ -169,19 +185,19 @@ def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
                     tmp[j] += a * K[q, j]
         set_controls(tmp, p, sigma, mode, lo, hi, u)
         field(tmp, u, p, K[s])
-    for j in range(NY):
-        dy = znew[j] - z[j]
-        Fd[0, j] = dy
-        Fd[1, j] = h * f0[j] - dy
-        Fd[2, j] = 2.0 * dy - h * (K[_RK_NS, j] + f0[j])
+
+
+@_njit(cache=True)
+def _dense_row(z, znew, f0, h, K, Fd, j):
+    dy = znew[j] - z[j]
+    Fd[0, j] = dy
+    Fd[1, j] = h * f0[j] - dy
+    Fd[2, j] = 2.0 * dy - h * (K[_RK_NS, j] + f0[j])
     for r in range(4):
-        for j in range(NY):
-            Fd[3 + r, j] = 0.0
+        acc = 0.0
         for q in range(16):
-            d = _RK_D[r, q] * h
-            if d != 0.0:
-                for j in range(NY):
-                    Fd[3 + r, j] += d * K[q, j]
+            acc += _RK_D[r, q] * K[q, j]
+        Fd[3 + r, j] = h * acc
 
 
 @_njit(cache=True)
@@ -385,6 +401,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     fm = _np.empty(NY)
     fp = _np.empty(NY)
     roots = _np.empty(NU)
+    last_sw = _np.full(NU, -_np.inf)
     ev_t = _np.empty(max_events)
     ev_i = _np.empty(max_events, dtype=_np.int64)
     ev_slope = _np.empty(max_events)
@@ -450,7 +467,10 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             rejected = True
             continue
         # accepted candidate: look for switches on the dense output
-        _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
+        if k_eval < n_eval and t_eval[k_eval] <= t + h:
+            _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
+        else:
+            _dense_coefficients_switch(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
         xstar = 2.0
         any_event = False
         switching(z, p, phis[0])
@@ -470,7 +490,10 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                     ga = phis[k - 1, i]
                     if sigma[i] * ga < 0.0:
                         ga = 0.0   # only at the step's start, just after a switch: noise
-                    roots[i] = _locate(z, Fd, xa, ga, k / nsamp, phis[k, i], p, i, ytmp, phitmp)
+                    x = _locate(z, Fd, xa, ga, k / nsamp, phis[k, i], p, i, ytmp, phitmp)
+                    if t + x * h - last_sw[i] <= 1e-12 * max(1.0, abs(t)):
+                        continue   # the rounding noise of phi_i at its own switch: not a switch
+                    roots[i] = x
                     any_event = True
                     break
             if roots[i] > 1.0:
@@ -527,7 +550,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             if slope == 0.0:
                 break
             delta = -phi[first] / slope
-            if abs(delta) <= 2e-16 * max(1.0, abs(t + hs)) or hs + delta < 0.0 or hs + delta > h:
+            if abs(delta) <= 1e-14 * max(1.0, abs(t + hs)) or hs + delta < 0.0 or hs + delta > h:
                 break
             hs += delta
         if hs > 0.0:
@@ -578,6 +601,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                     fac = gp / slope
                     for r in range(NY):
                         z[NY + r * ncol + c] += (fp[r] - fm[r]) * fac
+            last_sw[i] = ts
             if nev < max_events:
                 if nev > 0 and ev_group[nev - 1] != ngroup:
                     if ts - ev_t[nev - 1] < 1e-9 * max(1.0, abs(ts)):

@@ -134,7 +134,10 @@ def test_short_arc_inside_one_step_is_found(triple):
         assert r.ok
         ts = [s.t for s in r.switches]
         assert len(ts) == 2, (hmax, nsamp, ts)
-        assert abs(ts[0] - 1.0) < 1e-12 and abs(ts[1] - 1.07) < 1e-12
+        # the switch time is as accurate as phi: atol 1e-12 over |phi'| = 5.7e-4 -> ~2e-9 when
+        # one step spans the whole interval; with the default hmax much better
+        tol = 1e-12 if hmax <= 0.25 else 1e-8
+        assert abs(ts[0] - 1.0) < tol and abs(ts[1] - 1.07) < tol, (hmax, nsamp, ts)
 
 
 def test_touch_zero_is_not_a_switch(triple):
