@@ -482,6 +482,13 @@ class ArcProblem:
         K[N:, :N] = ev.S
         return r, K, ev
 
+    def scaled_residual(self, r: np.ndarray, ev: ArcEvaluation, nu: np.ndarray) -> float:
+        """max over the KKT rows of |r_k| / scale_k: 1 + sum_a |S_ak nu_a| for stationarity,
+        1 for the terminal constraints (the size of the terms each residual is a sum of)."""
+        N = self.N
+        scale = 1.0 + np.abs(ev.S[:, :N]).T @ np.abs(nu)
+        return float(max(np.max(np.abs(r[:N]) / scale), np.max(np.abs(r[N:]))))
+
     def multipliers(self, xi: np.ndarray) -> np.ndarray:
         """Least-squares nu of 1 + S^T nu = 0 at xi (the first-order multiplier estimate)."""
         ev = self.evaluate(xi, order=1)
@@ -491,15 +498,18 @@ class ArcProblem:
               max_iter: int = 30) -> ArcSolution:
         """Newton's method on the KKT system from (xi0, nu0), with a backtracking line search on |r|.
 
-        Converged when max|r| <= tol, or when |r| stops decreasing below 1e3 tol (the
-        integration's noise floor), which is reported as such.
+        Residuals are measured relative to their terms (`scaled_residual`): the stationarity
+        row k, 1 + sum_a S_ak nu_a, by 1 + sum_a |S_ak nu_a| (at I = 0.12 |S| ~ 2e6, so the
+        integration's relative error alone leaves an absolute residual ~1e-5 there).  Converged
+        when that is <= tol, or when it stops decreasing below 1e3 tol (the integration's noise
+        floor), which is reported as such.  ``kkt_residual`` is the unscaled max|r|.
         """
         start = time.perf_counter()
         xi = np.asarray(xi0, float).copy()
         nu = self.multipliers(xi) if nu0 is None else np.asarray(nu0, float).copy()
         history: list[float] = []
         r, K, ev = self.kkt(xi, nu)
-        history.append(float(np.max(np.abs(r))))
+        history.append(self.scaled_residual(r, ev, nu))
         it = 0
         reason = ""
         best = (history[-1], xi.copy(), nu.copy(), r, K, ev)
@@ -520,7 +530,7 @@ class ArcProblem:
                         rt, Kt, evt = self.kkt(xt, nt)
                     except ArcError:
                         rt = None
-                    if rt is not None and np.max(np.abs(rt)) < history[-1]:
+                    if rt is not None and self.scaled_residual(rt, evt, nt) < history[-1]:
                         xi, nu, r, K, ev = xt, nt, rt, Kt, evt
                         accepted = True
                         break
@@ -529,19 +539,22 @@ class ArcProblem:
             if not accepted:
                 reason = "no decrease of the KKT residual"
                 break
-            history.append(float(np.max(np.abs(r))))
+            history.append(self.scaled_residual(r, ev, nu))
             if history[-1] < best[0]:
                 best = (history[-1], xi.copy(), nu.copy(), r, K, ev)
         res, xi, nu, r, K, ev = best
         N = self.N
         converged = res <= tol or (res <= 1e3 * tol and reason == "no decrease of the KKT residual")
+        raw = float(np.max(np.abs(r)))
         if res <= tol:
-            reason = f"converged: max|KKT| = {res:.1e} <= {tol:.0e}"
+            reason = f"converged: max|KKT| = {raw:.1e} (scaled {res:.1e} <= {tol:.0e})"
         elif converged:
-            reason = f"converged to the integration's noise floor: max|KKT| = {res:.1e}"
+            reason = (f"converged to the integration's noise floor: max|KKT| = {raw:.1e} "
+                      f"(scaled {res:.1e})")
         else:
-            reason = f"not converged: max|KKT| = {res:.1e} ({reason or 'iteration limit'})"
-        return ArcSolution(converged, reason, xi, nu, res, float(np.max(np.abs(r[N:]))),
+            reason = (f"not converged: max|KKT| = {raw:.1e} (scaled {res:.1e}; "
+                      f"{reason or 'iteration limit'})")
+        return ArcSolution(converged, reason, xi, nu, raw, float(np.max(np.abs(r[N:]))),
                            float(np.max(np.abs(r[:N]))), K[:N, :N].copy(), ev.S.copy(), history, it,
                            time.perf_counter() - start, ev.nodes)
 

@@ -23,6 +23,7 @@ from .guess import shipped
 CATALOGUE = {
     "underwater_I2_table1.json": "Table 1 of the paper (10 arcs)",
     "underwater_I2_best.json": "faster 16-arc extremal (found by the transcription warm start)",
+    "underwater_I012_b008_best.json": "I = 0.12, |u3| <= 0.08: the faster of two bang-bang extremals",
 }
 
 

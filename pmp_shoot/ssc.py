@@ -20,6 +20,7 @@ law).  We report them for the arc durations xi_k and for the switching times t_k
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -137,7 +138,8 @@ def split_switch_test(problem: ArcProblem, sol: ArcSolution) -> list[dict]:
 
 
 def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndarray,
-                     xi: np.ndarray, samples_per_arc: int = 400, tol: float = 1e-9) -> dict:
+                     xi: np.ndarray, samples_per_arc: int = 400, tol: float = 1e-9,
+                     nodes: Sequence[tuple[float, Sequence[float]]] = ()) -> dict:
     """The strict bang-bang property along the extremal of a fixed structure.
 
     Integrates (w, lambda) from (w0, lambda(0)) arc by arc with the structure's controls (no
@@ -151,10 +153,16 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
       D^k(H) = phi_i'(t_k) (u_i^+ - u_i^-), which must be > 0.
 
     ``holds`` is all of that with the thresholds tol (ratio and D^k(H) > tol).
+
+    ``nodes``: (t_j, y(t_j)) of a multiple shooting solution; the integration restarts from
+    y(t_j) at t_j.  Integrated from lambda(0) alone, an error e in lambda(0) reaches phi as
+    ~ |Phi(t, 0)| e: at I = 0.12 (|dw(t_f)/dxi| ~ 2e6) phi is off by 3e-4 at the last switch, which
+    moves its zero by 1.4e-4 and puts samples next to the switch on the wrong side.
     """
     m = flow.m
     tk = np.concatenate([[0.0], np.cumsum(xi)])
     y = np.concatenate([flow.w0, np.asarray(costate0, float)])
+    restarts = sorted((float(t), np.asarray(v, float)) for t, v in nodes if 0.0 < float(t) < tk[-1])
     no_detect = np.zeros(m, dtype=bool)
     sw_times: list[list[float]] = [[] for _ in range(m)]
     for k in range(len(signs) - 1):
@@ -170,8 +178,15 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
             continue
         sig = signs[k].astype(np.int64)
         te = np.linspace(a, b, samples_per_arc + 2)[1:-1]
-        r = flow(y, a, b, sigma0=sig, detect=no_detect, t_eval=te)
-        for t, yi in zip(te, r.y_eval):
+        cuts = [a] + [t for t, _ in restarts if a < t < b] + [b]
+        y_eval = []
+        for c0, c1 in zip(cuts[:-1], cuts[1:]):
+            y = next((v for t, v in restarts if t == c0), y)
+            mask = (te > c0) & (te <= c1) if c1 < b else (te > c0)
+            r = flow(y, c0, c1, sigma0=sig, detect=no_detect, t_eval=te[mask])
+            y_eval.extend(r.y_eval)
+            y = r.y
+        for t, yi in zip(te, y_eval):
             phi = flow.switching(yi)
             for i in range(m):
                 v = sig[i] * phi[i]
@@ -179,7 +194,6 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
                     wrong[i] += 1
                 d = min([abs(t - s) for s in sw_times[i]], default=np.inf)
                 ratio[i] = min(ratio[i], v / min(1.0, d))
-        y = r.y
         if k < len(signs) - 1:
             F = flow.field(y, sigma=sig)
             grad = flow.switching_gradient(y)
@@ -247,16 +261,18 @@ def verify_extremal(flow: HamiltonianFlow, ext, *, sensitivity=(), fd_check: boo
     problem = ArcProblem(model, signs, flow.values, sensitivity=sensitivity)
     sol = problem.solve(xi0)
     t_arc = sol.switching_times
-    # lambda(t_f) for the multiplier check: integrate from the last node of a 3-segment multiple
-    # shooting solution (integrating lambda(0) over [0, t_f] amplifies its 1e-12 error ~1e5 times)
-    lam_tf, lam_src = None, ""
-    ms = solve(model, costate0, float(np.sum(sol.xi)), flow=flow, nodes=3, fallback_nodes=None)
+    # lambda(t_f) for the multiplier check, and the restart points of the strict bang-bang test:
+    # the nodes of an 8-segment multiple shooting solution (integrating lambda(0) over [0, t_f]
+    # amplifies its 1e-12 error ~1e5 times at I = 2, ~1e8 times at I = 0.12)
+    lam_tf, lam_src, ms_nodes = None, "", []
+    ms = solve(model, costate0, float(np.sum(sol.xi)), flow=flow, nodes=8, fallback_nodes=None)
     if ms.converged and ms.extra.get("node_values"):
         fr = ms.extra["node_fractions"]
+        ms_nodes = [(f * ms.tf, v) for f, v in zip(fr[1:-1], ms.extra["node_values"])]
         r = flow(np.asarray(ms.extra["node_values"][-1], float), fr[-2] * ms.tf, ms.tf)
         if r.ok:
             lam_tf = r.y[n:]
-            lam_src = "from the last node (2 t_f/3) of a 3-segment multiple shooting solve"
+            lam_src = "from the last node (7 t_f/8) of an 8-segment multiple shooting solve"
     if lam_tf is None:
         r = flow(np.concatenate([flow.w0, costate0]), 0.0, float(np.sum(sol.xi)))
         lam_tf = r.y[n:]
@@ -264,7 +280,9 @@ def verify_extremal(flow: HamiltonianFlow, ext, *, sensitivity=(), fd_check: boo
     say("[verify] second-order test ...")
     ssc = second_order_test(sol)
     split = split_switch_test(problem, sol)
-    sbb = strict_bang_bang(flow, costate0, signs, sol.xi)
+    sbb = strict_bang_bang(flow, ms.costate0 if ms_nodes else costate0, signs, sol.xi,
+                           nodes=ms_nodes)
+    sbb["restarts"] = len(ms_nodes)
     sim = simultaneous_switches(signs, sol.xi, model.controls)
     sens_out: dict = {}
     if sensitivity:
@@ -291,7 +309,9 @@ def verify_extremal(flow: HamiltonianFlow, ext, *, sensitivity=(), fd_check: boo
     }
     ssc_d = ssc.to_dict()
     ssc_d["split_switches"] = split
-    ok = bool(rep.converged and sol.converged and ssc.positive_definite and sbb["holds"]
+    # the verdict rests on the arc problem's KKT point and the second-order test; switching-time
+    # shooting only supplies a start (its convergence and agreement are reported above)
+    ok = bool(sol.converged and ssc.positive_definite and sbb["holds"]
               and all(s["positive_definite"] for s in split))
     summary = (f"verify: t_f = {sol.tf:.10f}; SSC {'hold' if ssc.positive_definite else 'FAIL'} "
                f"(min eig {min(ssc.eigenvalues_durations, default=float('nan')):.4g} durations, "

@@ -323,3 +323,55 @@ def test_verify_runs_on_the_transcription_extremal(tmp_path):
     assert r.returncode in (0, 1), r.stderr
     d = json.loads(out.read_text())
     assert "positive_definite" in d["ssc"]
+
+
+B008 = Path(__file__).resolve().parents[1] / "data" / "underwater_I012_b008_best.json"
+
+
+@pytest.mark.skipif(not B008.exists(), reason="data/underwater_I012_b008_best.json not present")
+def test_verify_the_I012_u3_bound_008_extremal(tmp_path):
+    """I = 0.12, |u3| <= 0.08, t_f = 9.7413931252: |dw(t_f)/dxi| ~ 2e6, so the raw KKT residual
+    stalls near 1e-5 (scaled: 5e-12) and phi integrated from lambda(0) alone drifts by 3e-4; with
+    the multiple shooting restarts the sign test must hold with the margins of an independent
+    scipy integration (u2 dips to -1e-4 between its switches at 4.816 and 4.925)."""
+    out = tmp_path / "b008.json"
+    r = _verify("--extremal", str(B008), "--json", str(out), "--no-fd", "--quiet",
+                "--sensitivity", "I")
+    assert r.returncode in (0, 1), r.stderr
+    d = json.loads(out.read_text())
+    assert d["arc_optimization"]["converged"] is True
+    assert abs(d["arc_optimization"]["tf"] - 9.7413931252) < 1e-9
+    assert d["agreement"]["switching_times_vs_event_shooting"] < 1e-8
+    assert d["agreement"]["multipliers_lambda_tf_plus_nu"] < 1e-8
+    assert d["ssc"]["kernel_dimension"] == 6 and d["ssc"]["positive_definite"] is True
+    assert 3e-3 < d["ssc"]["eigenvalues_durations"][0] < 4.5e-3
+    assert all(sp["positive_definite"] for sp in d["ssc"]["split_switches"])
+    sb = d["strict_bang_bang"]
+    assert sb["holds"] is True and sb["restarts"] == 7
+    assert all(c["wrong_sign_samples"] == 0 for c in sb["controls"].values())
+    assert 1.5e-3 < sb["controls"]["u2"]["min_interior_ratio"] < 2.2e-3   # scipy: 1.83e-3
+    assert 0.015 < sb["controls"]["u3"]["min_interior_ratio"] < 0.022     # scipy: 1.88e-2
+    assert max(abs(s["phi"]) for s in sb["switches"]) < 1e-8
+    assert 2.5e-3 < sb["min_D_H"] < 3.5e-3
+
+
+def test_strict_bang_bang_from_lambda0_alone_drifts_at_I012(flow):
+    """The artefact the restarts remove: without nodes, the same test fails at I = 0.12."""
+    ext = json.loads(B008.read_text()) if B008.exists() else None
+    if ext is None:
+        pytest.skip("data/underwater_I012_b008_best.json not present")
+    from pmp_shoot.extremal import Extremal
+
+    e = Extremal.from_dict(ext)
+    fl = flow.with_parameters(ext["parameters"])
+    signs, xi = arcs.structure_of(e, fl.lo, fl.hi)
+    # durations shifted by 2e-10 (the size of the KKT point's difference from event shooting):
+    # |dw(t_f)/dxi| ~ 2e6 turns that into a drift of phi along the single sweep
+    xi = xi + 2e-10 * np.where(np.arange(len(xi)) % 2 == 0, 1.0, -1.0)
+    sb = ssc.strict_bang_bang(fl, np.array(e.costate0), signs, xi)
+    drift = max(abs(s["phi"]) for s in sb["switches"])
+    nodes = [(f * e.tf, v) for f, v in zip(e.extra["node_fractions"][1:-1], e.extra["node_values"])]
+    sb2 = ssc.strict_bang_bang(fl, np.array(e.costate0), signs, xi, nodes=nodes)
+    restarted = max(abs(s["phi"]) for s in sb2["switches"])
+    assert sb2["holds"] and restarted < 1e-7
+    assert drift > 30 * restarted, (drift, restarted)

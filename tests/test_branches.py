@@ -18,10 +18,11 @@ def test_table1_identified_and_faster_one_pointed_to(extremal_I2):
 def test_catalogue_entries_are_verified_extremals(vehicle, flow):
     """Each shipped extremal re-solves from its own data to itself (nothing stale is shipped)."""
     known = known_extremals(vehicle.name)
-    assert len(known) >= 2
+    assert len(known) >= 3
     for label, name, ext in known:
         g = load_guess(shipped(name), 6)
-        again = solve_from_guess(vehicle, g.costate0, g.tf, arcs=g.arcs, flow=flow)
+        fl = flow.with_parameters(ext.parameters)
+        again = solve_from_guess(vehicle, g.costate0, g.tf, arcs=g.arcs, flow=fl)
         assert again.converged, label
         assert abs(again.tf - ext.tf) < 1e-9, label
         assert signature(again) == signature(ext)
