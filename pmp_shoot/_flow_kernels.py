@@ -298,11 +298,17 @@ def _hidden_pair(z, znew, Fd, f0, K, phis, sg, nsamp, p, idx, gradphi, ytmp, phi
     Candidates are the samples where sg * phi has a local minimum, and the step's start if it
     decreases there but has risen again at the first sample (slopes from the stage derivatives).
     """
+    # a dip must stand out of the rounding noise of the samples (tiny steps: noise minima)
+    scale = 0.0
+    for k in range(nsamp + 1):
+        scale = max(scale, abs(phis[k, idx]))
+    noise = 1e-13 * scale
     has_min = False
     for k in range(1, nsamp):
-        if sg * phis[k, idx] <= sg * phis[k - 1, idx] and sg * phis[k, idx] <= sg * phis[k + 1, idx]:
+        v = sg * phis[k, idx]
+        if v < sg * phis[k - 1, idx] - noise and v < sg * phis[k + 1, idx] - noise:
             has_min = True
-    if not has_min and not sg * phis[1, idx] > sg * phis[0, idx]:
+    if not has_min and not sg * phis[1, idx] > sg * phis[0, idx] + noise:
         return 2.0
     switching_grad(z, p, gradphi)
     d0 = 0.0
@@ -315,9 +321,9 @@ def _hidden_pair(z, znew, Fd, f0, K, phis, sg, nsamp, p, idx, gradphi, ytmp, phi
     for k in range(0, nsamp):
         v = sg * phis[k, idx]
         if k == 0:
-            cand = sg * d0 < 0.0 and sg * phis[1, idx] > v
+            cand = sg * d0 < 0.0 and sg * phis[1, idx] > v + noise
         else:
-            cand = v <= sg * phis[k - 1, idx] and v <= sg * phis[k + 1, idx]
+            cand = v < sg * phis[k - 1, idx] - noise and v < sg * phis[k + 1, idx] - noise
         if k == nsamp - 1 and sg * d1 < 0.0:
             cand = False      # still decreasing at the step's end: the next step sees the dip
         if not cand:
