@@ -194,8 +194,6 @@ def merge_simultaneous(switches: list, tf: float, tol: float = MERGE_TOL) -> lis
     switches an odd number of times switches once; the survivors form one group, marked
     simultaneous when there are several.
     """
-    from dataclasses import replace
-
     out: list = []
     k = 0
     while k < len(switches):
@@ -211,7 +209,7 @@ def merge_simultaneous(switches: list, tf: float, tol: float = MERGE_TOL) -> lis
         keep = [first[c] for c in first if count[c] % 2 == 1]
         group = cluster[0].group
         for sw in keep:
-            out.append(replace(sw, group=group, simultaneous=len(keep) > 1))
+            out.append(sw._replace(group=group, simultaneous=len(keep) > 1))
         k = j + 1
     return out
 

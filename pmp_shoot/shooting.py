@@ -100,6 +100,8 @@ class ShootingFunction(NodeLayout):
             if jacobian:
                 phi0 = np.vstack([np.zeros((n, n)), np.eye(n)]) if k == 0 else np.eye(ny)
             r = fl(ys[k], 0.0, dt, jacobian=phi0)
+            if k == 0:
+                first_sigma = r.sigma_start
             if not r.ok:
                 raise ShootingError(f"integration of segment {k + 1}/{N} failed: {r.message}")
             rows = slice(k * ny, k * ny + (ny if k < N - 1 else n))
@@ -117,10 +119,10 @@ class ShootingFunction(NodeLayout):
                     c0 = n + 1 + k * ny
                     J[rows, c0:c0 + ny] -= np.eye(ny)
         y0 = ys[0]
-        res[-1] = fl.hamiltonian(y0) - 1.0
+        res[-1] = fl.hamiltonian(y0, sigma=first_sigma) - 1.0
         if jacobian:
             # dH/dlambda at y0 with u maximizing: the state velocity f(w0) + G(w0) u
-            J[-1, :n] = fl.field(y0)[:n]
+            J[-1, :n] = fl.field(y0, sigma=first_sigma)[:n]
             return res, J
         return res
 
