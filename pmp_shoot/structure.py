@@ -10,6 +10,21 @@ discrete switching functions sigma_k (the multiplier estimate of phi_i = lambda 
   phi_i vanishes identically (a u_i-singular arc; a control identically zero is reported as a
   singular arc with ``zero`` set).
 
+The singular-arc criterion is the depth of the run in the box, not only its length: a run of
+values farther than ``bound_tol`` from both bounds is a singular arc only if the median over its
+cells of the distance to the nearer bound, in half-widths (1 - |s| with s = (2u - hi - lo) /
+(hi - lo)), exceeds ``singular_depth`` (default 0.1).  An interior-point optimizer leaves a control
+slightly off its bound wherever the switching function is tiny (near a switch that is about to
+split, e.g. u3 at 0.72..0.999 b3 with |phi3| ~ 1e-5 near t_f/2 at I = 0.12, b3 ~ 0.11): such a
+run is long but shallow, and it is not a singular arc.  Its cells within ``singular_depth`` of a
+bound count as that bound (a bang run; a run alternating between the two bounds becomes a burst
+of switches), its deeper cells as interior runs that are switches whatever their length (a
+switch smeared over several cells: u passing from one bound to the other), and the run is listed
+in ``ControlStructure.shallow_runs``.  So a singular arc must be an interior run of its own that
+is deep in the box; one merged into a long near-bound stretch of the same interior run is not
+seen.  The switching-function estimate sigma does not discriminate here (it is tiny on both
+kinds of runs), so it is not part of the test.
+
 Short runs of interior values between bang runs are not arcs: they are how a grid represents a
 switch that falls inside a cell.  Their switching time is estimated from the grid by keeping the
 control's impulse (the integral of u over the run), which for one interior cell is
@@ -72,6 +87,8 @@ class ControlStructure:
     arcs: list[ControlArc]
     switching_times: list[float] = field(default_factory=list)
     junction_times: list[float] = field(default_factory=list)
+    shallow_runs: list[tuple[float, float]] = field(default_factory=list)   # not singular: too
+    #                                     close to a bound (see the module docstring), [t0, t1]
 
     @property
     def bang_bang(self) -> bool:
@@ -184,13 +201,17 @@ def _sigma_zero(t_mid: np.ndarray, sigma: np.ndarray, ta: float, tb: float, sign
 
 def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np.ndarray | None,
                    *, name: str = "u", bound_tol: float = 1e-3, min_singular: float | None = None,
-                   refine: bool = True) -> ControlStructure:
+                   refine: bool = True, singular_depth: float = 0.1) -> ControlStructure:
     """Arcs of one control from its grid values ``u`` (N,) on the grid ``t`` (N+1,).
 
     Args:
         bound_tol: a value within ``bound_tol`` (hi - lo) of a bound counts as that bound.
         min_singular: the shortest interior run reported as a singular arc (default: the larger
             of 8 cells and 1 % of t_f); shorter interior runs are switches.
+        singular_depth: an interior run at least ``min_singular`` long is a singular arc only if
+            the median over its cells of the distance to the nearer bound exceeds this fraction
+            of the half-width (hi - lo)/2; otherwise its cells within that distance of a bound
+            count as that bound (see the module docstring).  0 restores the length-only test.
         sigma: the switching-function estimate on the cells (N,), or None.
         refine: move switching times to the zero of the interpolated sigma in their window.
     """
@@ -204,11 +225,23 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
         min_singular = max(8 * tf / N, 0.01 * tf)
     s = (2.0 * u - (hi + lo)) / width           # normalized to [-1, 1]
     cls = np.where(s >= 1 - 2 * bound_tol, 1, np.where(s <= -1 + 2 * bound_tol, -1, 0))
+    shallow: list[tuple[float, float]] = []
+    in_shallow = np.zeros(N, bool)
+    if singular_depth > 0:
+        depth = 1.0 - np.abs(s)                 # distance to the nearer bound, in half-widths
+        for val, a, b in _runs(cls.copy()):
+            if val == 0 and t[b] - t[a] >= min_singular - 1e-12 \
+                    and float(np.median(depth[a:b])) <= singular_depth:
+                near = depth[a:b] <= singular_depth
+                cls[a:b][near] = np.where(s[a:b][near] > 0, 1, -1)
+                in_shallow[a:b] = True
+                shallow.append((float(t[a]), float(t[b])))
     t_mid = 0.5 * (t[:-1] + t[1:])
     items: list[dict] = []
     for val, a, b in _runs(cls):
         if val == 0:
-            kind = "singular" if t[b] - t[a] >= min_singular - 1e-12 else "transition"
+            long = t[b] - t[a] >= min_singular - 1e-12 and not in_shallow[a]
+            kind = "singular" if long else "transition"
         else:
             kind = "bang+" if val > 0 else "bang-"
         items.append({"kind": kind, "a": a, "b": b, "t0": float(t[a]), "t1": float(t[b]),
@@ -299,13 +332,15 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
         arcs.append(arc)
     arcs[0].t0, arcs[0].t0_source = 0.0, "boundary"
     arcs[-1].t1, arcs[-1].t1_source = tf, "boundary"
-    return ControlStructure(name, arcs, sorted(switches), sorted(junctions))
+    return ControlStructure(name, arcs, sorted(switches), sorted(junctions), shallow)
 
 
 def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
-                     min_singular: float | None = None, refine: bool = True) -> Structure:
-    """The arcs of every control of a transcription (see `detect_control`); nodal controls on
-    their dual cells (see the module docstring)."""
+                     min_singular: float | None = None, refine: bool = True,
+                     singular_depth: float = 0.1) -> Structure:
+    """The arcs of every control of a transcription (see `detect_control`, whose singular-arc
+    test needs interior values deeper than ``singular_depth`` half-widths from the bounds);
+    nodal controls on their dual cells (see the module docstring)."""
     from .models import get_model
 
     names = get_model(tr.model).controls
@@ -315,5 +350,5 @@ def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
         sig = tr.switching[:, i] if tr.switching.size else None
         out.append(detect_control(edges, tr.controls[:, i], float(tr.lower[i]), float(tr.upper[i]),
                                   sig, name=name, bound_tol=bound_tol, min_singular=min_singular,
-                                  refine=refine))
+                                  refine=refine, singular_depth=singular_depth))
     return Structure(out, float(tr.tf), int(tr.grid))

@@ -10,7 +10,8 @@ structure detection (`pmp_shoot.structure`):
   value the solution with the smaller t_f is kept (a warm start can stay on a branch that is no
   longer the better local minimum: both are recorded);
 * the structure of a solution: the arcs of the watched control with singular arcs reported only
-  when at least ``min_cells`` grid cells long (`classify`);
+  when at least ``min_cells`` grid cells long and deeper in the box than ``singular_depth``
+  half-widths from the bounds (median over the run; `classify`, `pmp_shoot.structure`);
 * bisection on that structure between the neighbouring values where it changes, every midpoint
   solved from both ends;
 * a grid check at the ends of the bracket (the same value on a finer grid): an interior run that
@@ -44,7 +45,8 @@ SWEEP_FILE = "sweep.jsonl"
 
 def interior_runs(tr: T.Transcription, index: int, bound_tol: float = 1e-3) -> list[dict]:
     """Maximal runs of grid cells on which control ``index`` is strictly inside its box
-    (farther than ``bound_tol`` (hi - lo) from both bounds): {t0, t1, cells, mean}."""
+    (farther than ``bound_tol`` (hi - lo) from both bounds): {t0, t1, cells, mean, depth}
+    (depth: the median over the run of the distance to the nearer bound in half-widths)."""
     u = np.asarray(tr.controls[:, index], float)
     lo, hi = float(tr.lower[index]), float(tr.upper[index])
     s = (2.0 * u - (hi + lo)) / (hi - lo)
@@ -59,25 +61,31 @@ def interior_runs(tr: T.Transcription, index: int, bound_tol: float = 1e-3) -> l
         while j < n and inside[j]:
             j += 1
         out.append({"t0": float(edges[k]), "t1": float(edges[j]), "cells": int(j - k),
-                    "mean": float(np.mean(u[k:j]))})
+                    "mean": float(np.mean(u[k:j])),
+                    "depth": float(np.median(1.0 - np.abs(s[k:j])))})
         k = j
     return out
 
 
-def classify(tr: T.Transcription, control: str = "u3", min_cells: int = 8) -> dict[str, Any]:
+def classify(tr: T.Transcription, control: str = "u3", min_cells: int = 8,
+             singular_depth: float = 0.1) -> dict[str, Any]:
     """The structure record of one transcription, watching ``control``.
 
     Singular arcs of every control are those of `pmp_shoot.structure.detect_structure` with
     ``min_singular`` = ``min_cells`` grid steps (a grid-relative threshold, so that short
-    singular arcs are seen on fine grids); ``bang_bang`` refers to ``control`` only.
+    singular arcs are seen on fine grids) and ``singular_depth``; ``bang_bang`` refers to
+    ``control`` only.  ``longest_interior`` is the longest interior run deeper than
+    ``singular_depth`` (None if there is none), ``shallow_runs`` the number of long runs
+    rejected as singular arcs for hugging a bound.
     """
     from .models import get_model
 
     names = list(get_model(tr.model).controls)
-    st = detect_structure(tr, min_singular=min_cells * tr.h)
+    st = detect_structure(tr, min_singular=min_cells * tr.h, singular_depth=singular_depth)
     c = st[control]
     runs = interior_runs(tr, names.index(control))
-    longest = max(runs, key=lambda r: r["t1"] - r["t0"]) if runs else None
+    deep = [r for r in runs if r["depth"] > singular_depth]
+    longest = max(deep, key=lambda r: r["t1"] - r["t0"]) if deep else None
     return {
         "tf": float(tr.tf), "status": tr.status, "feasible": bool(tr.feasible),
         "bang_bang": bool(c.bang_bang), "totally_bang_bang": bool(st.bang_bang),
@@ -86,6 +94,7 @@ def classify(tr: T.Transcription, control: str = "u3", min_cells: int = 8) -> di
         "singular": [{"t0": a.t0, "t1": a.t1, "mean_u": a.value} for a in c.singular_arcs],
         "interior_cells": int(sum(r["cells"] for r in runs)),
         "longest_interior": longest,
+        "shallow_runs": len(c.shallow_runs),
         "sequences": {x.name: x.sequence for x in st.controls},
         "switch_counts": {x.name: len(x.switching_times) for x in st.controls},
         "grid": int(tr.grid), "h": float(tr.h),

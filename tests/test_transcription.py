@@ -85,6 +85,51 @@ def test_bounds_other_than_one():
     assert cs.switching_times == pytest.approx([2.0])
 
 
+def test_near_bound_run_is_not_singular():
+    """An interior-point optimizer leaves u slightly off its bound where the switching function
+    is tiny: |u| = 0.95 b over 40 % of the horizon is a bang arc, not a singular arc (it is
+    listed as a shallow run); the same run at |u| = 0.5 b is singular; singular_depth = 0
+    restores the length-only test."""
+    t = _grid()
+    b = 0.08
+    u = np.full(100, b)
+    u[20:60] = 0.95 * b
+    u[60:] = -b
+    cs = detect_control(t, u, -b, b, None)
+    assert cs.bang_bang and cs.sequence == "+-"
+    assert cs.switching_times == pytest.approx([6.0])
+    assert cs.shallow_runs == [pytest.approx((2.0, 6.0))]
+    u[20:60] = -0.95 * b                      # near the other bound: two switches, no singular arc
+    cs = detect_control(t, u, -b, b, None)
+    assert cs.bang_bang and cs.sequence == "+-"
+    assert cs.switching_times == pytest.approx([2.0])
+    u[20:60] = 0.5 * b
+    assert detect_control(t, u, -b, b, None).sequence == "+S-"
+    u[20:60] = 0.95 * b
+    assert detect_control(t, u, -b, b, None, singular_depth=0.0).sequence == "+S-"
+    # alternating between the bounds (a switch splitting on the grid): switches, no singular arc
+    u[20:60] = 0.997 * b * np.where(np.arange(40) % 8 < 4, 1.0, -1.0)
+    cs = detect_control(t, u, -b, b, None)
+    assert cs.bang_bang and cs.switching_times == pytest.approx(np.arange(2.4, 5.7, 0.4))
+
+
+def test_five_singular_arcs_of_the_shipped_I012_transcription():
+    """I = 0.12, |u_i| <= 1, N = 10^4 (shipped): the five u3-singular arcs are deep in the box
+    (mean u3 within 0.2 of zero) and survive the depth test."""
+    import json
+
+    from pmp_shoot import transcription as T
+    from pmp_shoot.guess import shipped
+    from pmp_shoot.structure import detect_structure
+
+    tr = T.from_dict(json.loads(shipped("transcription_I0.12_N10000.json").read_text()))
+    u3 = detect_structure(tr)["u3"]
+    assert len(u3.singular_arcs) == 5 and u3.shallow_runs == []
+    assert all(abs(a.value) < 0.2 and a.duration > 0.4 for a in u3.singular_arcs)
+    assert [a.kind for a in detect_structure(tr, singular_depth=0.0)["u3"].arcs] == \
+        [a.kind for a in u3.arcs]
+
+
 # -- the NLP is the model's own --------------------------------------------------------------
 
 def test_casadi_field_matches_the_model(vehicle, flow):
