@@ -287,7 +287,7 @@ def build_extremal(flow: HamiltonianFlow, costate0, tf: float, report, *, method
     tr = nc["trajectory"]
     arcs = nc["arcs"]
     names = flow.model.controls
-    st = {name: [s.t for s in tr.switches if s.name == name] for name in names}
+    st = {name: [float(s.t) for s in tr.switches if s.name == name] for name in names}
     reason = report.reason
     converged = bool(report.converged and tr.ok)
     if report.converged and not tr.ok:
