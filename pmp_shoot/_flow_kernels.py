@@ -13,10 +13,13 @@ order dense output, applied to the augmented system
 
 with one error norm over y and Phi, so that the variational part has its own error control.
 On bang arcs u_i = hi_i if sigma_i > 0 else lo_i.  A switch of u_i is a zero of phi_i with a sign
-change against sigma_i; it is searched for on the dense output at ``nsamp`` points of every step (so
-that two zeros inside one step are not missed), bracketed, located by the Illinois method on the
-interpolant, then hit exactly by an RK step of the right length refined by Newton on
-phi_i(y(t_s)) = 0.  At the switch Phi jumps by the saltation matrix
+change against sigma_i; it is searched for on the dense output at ``nsamp`` points of every step
+and, where sigma_i phi_i has a local minimum between samples that stands out of their rounding
+noise, by golden-section minimization on the interpolant (so that two zeros inside one step, a
+short arc, are not missed); it is bracketed, located by the Illinois method on the interpolant,
+then hit by an RK step of the right length refined by Newton on phi_i(y(t_s)) = 0 (to 1e-14
+relative).  A sign change of phi_i within 1e-12 of its own last switch is that switch's rounding
+noise, not a new switch.  At the switch Phi jumps by the saltation matrix
 
     Phi+ = (Id + (F+ - F-) grad(phi_i)^T / (grad(phi_i) . F-)) Phi-.
 
