@@ -204,17 +204,23 @@ def _dense_row(z, znew, f0, h, K, Fd, j):
 
 
 @_njit(cache=True)
+def _dense_entry(z, Fd, x, j):
+    """Entry j of y at the fraction x of the last step, from the interpolant."""
+    acc = 0.0
+    for i in range(7):
+        acc += Fd[6 - i, j]
+        if i % 2 == 0:
+            acc *= x
+        else:
+            acc *= 1.0 - x
+    return z[j] + acc
+
+
+@_njit(cache=True)
 def _dense_eval(z, Fd, x, out):
     """y at the fraction x of the last step, from the interpolant."""
     for j in range(NY):
-        acc = 0.0
-        for i in range(7):
-            acc += Fd[6 - i, j]
-            if i % 2 == 0:
-                acc *= x
-            else:
-                acc *= 1.0 - x
-        out[j] = z[j] + acc
+        out[j] = _dense_entry(z, Fd, x, j)
 
 
 @_njit(cache=True)
@@ -222,14 +228,7 @@ def _dense_eval_switch(z, Fd, x, out):
     """Like _dense_eval, but only the entries of y that the switching functions read."""
     for jj in range(SWITCH_DEPS.shape[0]):
         j = SWITCH_DEPS[jj]
-        acc = 0.0
-        for i in range(7):
-            acc += Fd[6 - i, j]
-            if i % 2 == 0:
-                acc *= x
-            else:
-                acc *= 1.0 - x
-        out[j] = z[j] + acc
+        out[j] = _dense_entry(z, Fd, x, j)
 
 
 @_njit(cache=True)
