@@ -60,6 +60,19 @@ class ArcError(ValueError):
 
 _ARC_SOURCE = '''
 @njit(cache=True)
+def arc_fill_z(z, nq, M, Zx):
+    """Z = (S; E): the state sensitivities S (from z) over the unit rows E of the parameters."""
+    for e in range(NX + nq):
+        for j in range(M):
+            Zx[e, j] = 0.0
+    for a in range(NX):
+        for j in range(M):
+            Zx[a, j] = z[NX + a * M + j]
+    for r in range(nq):
+        Zx[NX + r, M - nq + r] = 1.0
+
+
+@njit(cache=True)
 def arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
     """Augmented arc system: w' = F, S' = F_z Z, T'_ij = F_w T_ij + F_zz[Z_i, Z_j].
 
@@ -73,14 +86,7 @@ def arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
     if order == 0:
         return
     arc_field_z(z, s, p, Fz)
-    for e in range(NE):
-        for j in range(M):
-            Zx[e, j] = 0.0
-    for a in range(NX):
-        for j in range(M):
-            Zx[a, j] = z[NX + a * M + j]
-    for r in range(nq):
-        Zx[NX + r, M - nq + r] = 1.0
+    arc_fill_z(z, nq, M, Zx)
     for a in range(NX):
         for j in range(M):
             acc = 0.0
@@ -236,14 +242,7 @@ def arc_sweep(w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
             arc_field(z, s, p, F)
             if order >= 2:
                 arc_field_z(z, s, p, Fz)
-                for e in range(NE):
-                    for j in range(M):
-                        Zx[e, j] = 0.0
-                for a in range(NX):
-                    for j in range(M):
-                        Zx[a, j] = z[NX + a * M + j]
-                for r in range(nq):
-                    Zx[NX + r, M - nq + r] = 1.0
+                arc_fill_z(z, nq, M, Zx)
                 for a in range(NX):
                     acc = 0.0
                     for b in range(NX):
