@@ -42,17 +42,24 @@ def shipped(name: str) -> Path:
     return Path(__file__).resolve().parent.parent / "data" / name
 
 
-def load_guess(path: str | Path, n: int | None = None) -> Guess:
-    """Read and validate a guess file; ``n`` is the expected number of costates."""
+def read_json_object(path: str | Path, what: str) -> dict:
+    """The JSON object in ``path``; GuessError (one line, naming ``what``) if missing or malformed."""
     p = Path(path)
     if not p.is_file():
-        raise GuessError(f"guess file not found: {p}")
+        raise GuessError(f"{what} not found: {p}")
     try:
         d = json.loads(p.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise GuessError(f"guess file {p} is not valid JSON: {exc}") from None
+        raise GuessError(f"{what} {p} is not valid JSON: {exc}") from None
     if not isinstance(d, dict):
-        raise GuessError(f"guess file {p} must hold a JSON object")
+        raise GuessError(f"{what} {p} must hold a JSON object")
+    return d
+
+
+def load_guess(path: str | Path, n: int | None = None) -> Guess:
+    """Read and validate a guess file; ``n`` is the expected number of costates."""
+    p = Path(path)
+    d = read_json_object(p, "guess file")
     for key in ("costate0", "tf"):
         if key not in d:
             raise GuessError(f"guess file {p} has no '{key}'")

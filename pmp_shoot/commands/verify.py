@@ -42,16 +42,10 @@ def add_parser(sub) -> None:
 def _load_extremal(path: str):
     from ..cli import InputError
     from ..extremal import Extremal
+    from ..guess import read_json_object
 
     p = Path(path)
-    if not p.is_file():
-        raise InputError(f"extremal file not found: {p}")
-    try:
-        d = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"extremal file {p} is not valid JSON: {exc}") from None
-    if not isinstance(d, dict):
-        raise InputError(f"extremal file {p} must hold a JSON object")
+    d = read_json_object(p, "extremal file")
     for key in ("costate0", "tf", "arcs"):
         if key not in d:
             raise InputError(f"extremal file {p} has no '{key}'")
