@@ -89,13 +89,17 @@ class RegularizedFlow:
     def values(self) -> dict[str, float]:
         return dict(self.flow.values)
 
-    def with_eps(self, eps: float) -> RegularizedFlow:
-        """The same compiled flow at another eps (cheap)."""
+    def with_parameters(self, parameters: Mapping[str, float]) -> RegularizedFlow:
+        """The same compiled flow at other parameter values (eps, I, a bound, ...; cheap)."""
         other = object.__new__(RegularizedFlow)
         other.__dict__.update(self.__dict__)
-        other.flow = self.flow.with_parameters({EPS_NAME: float(eps)})
+        other.flow = self.flow.with_parameters(parameters)
         other.sing = SingularKernels(self.sing.arc, self.flow.kernels, other.flow.p)
         return other
+
+    def with_eps(self, eps: float) -> RegularizedFlow:
+        """The same compiled flow at another eps (cheap)."""
+        return self.with_parameters({EPS_NAME: float(eps)})
 
     def __call__(self, y0, t0, t1, **kw):
         return self.flow(y0, t0, t1, mode=self.mode, **kw)

@@ -1,0 +1,668 @@
+"""Regularized extremals continued in I or in the u3 bound: where u3-singular arcs appear.
+
+    python scripts/regularized_sweep.py [--param inertia|u3_bound] [--eps 1e-5 1e-4]
+        [--branch singular|bangbang] [--to VALUE] [--step 0.02] [--out DIR] [--resume]
+        [--report-only]
+
+The indirect estimate of the paper's transitions between totally bang-bang and bang-singular
+extremals: I* (Fig. 6, |u| <= 1) with --param inertia, and the u3 bound b3* at I = 0.12 (Remark 4.2:
+0.107) with --param u3_bound.  For each eps, at that fixed eps, a regularized extremal
+(`pmp_shoot.regularization`) is continued in the parameter by multiple shooting (natural-parameter
+continuation, secant predictor when the node fractions did not change, node fractions re-adapted to
+the interior arcs every --adapt-every steps and before halving a failed step; step halving down to
+--min-step):
+  --branch singular (default): from the bang-singular end -- I = 0.12, b3 = 1 -- starting from the
+    shipped eps = 1e-2 member (data/underwater_I012_regularized.json) continued down to eps
+    (`continue_eps`, `default_nodes`), toward I = 2 (inertia) or toward b3 = 0.08 (u3_bound);
+  --branch bangbang: from the bang-bang end, next to a shipped bang-bang extremal (its nodes as the
+    guess): I = 2 (data/underwater_I2_best.json) downward, or b3 = 0.08 at I = 0.12
+    (data/underwater_I012_b008_best.json) upward.
+At each value the member is sampled (--npoints times): "interior" intervals, |u3| < --depth * b3 for
+longer than --min-length, and among them "singular" ones, where u3 follows the singular feedback
+u3_sing(w, lambda) (rms |u3 - u3_sing| < --agree * b3 on the central half; a slow switch of a
+bang-bang u3 fails this).  Where the presence of interior (or of singular) intervals changes between
+two accepted steps the step is bisected (--bisect times).  summary.json["analysis"]: per run the
+brackets where singular and interior intervals appear / vanish, per eps the value where the two
+branches' t_f cross, and a table on a common grid (linear interpolation).
+
+Writes OUT/sweep_eps<eps>.jsonl (sweep_bb_... for --branch bangbang; one line per accepted value;
+keys: schema, param (the model parameter: "I" or "b3"), value, and the same value under the
+parameter's own name ("I" / "b3"), eps, converged, reason, tf, costate0, residual_norm,
+hamiltonian_drift, nodes, interior (list of [t0, t1] of the |u3| < depth b3 runs longer than
+min-length), interior_count, interior_length, longest_interior, interior_05_count /
+interior_05_length (the same with |u3| < 0.5 b3), min_abs_u3_interior (relative to b3),
+u3_minus_using_rms (per interval, on its central half, relative to b3), max_abs_using_core (per
+interval: the largest |u3_sing| on its central half, absolute), singular / singular_count /
+singular_length (the intervals with u3_minus_using_rms < --agree: the regularized singular arcs; the
+others are slow switches of a bang-bang u3 or regularized chattering), singular_pieces /
+singular_pieces_count / singular_pieces_length / longest_singular_piece (pointwise: the runs longer
+than min-length where |u3| < depth b3 and |u3 - u3_sing| < agree b3), phase ("sweep" / "bisection"), seconds),
+OUT/state_eps<eps>.json (the last accepted shooting unknowns, for --resume), OUT/start_eps<eps>.json
+(the starting member at eps), OUT/summary.json (per run: bracket of the last interior interval, and
+the analysis above) and OUT/regularized_<param>.png.  (In results/regularized_inertia/ the
+eps = 1e-4 files and the bang-bang eps = 1e-5 file were written before the u3_sing test existed:
+no singular_* keys; lines written before --param existed have no param / value keys and are read
+by their "I".)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pmp_shoot.guess import shipped
+from pmp_shoot.models import get_model
+from pmp_shoot.regularization import (
+    RegularizedFlow,
+    RegularizedShooting,
+    adapted_fractions,
+    continue_eps,
+    default_nodes,
+    eps_sequence,
+    sparse_newton,
+    start_from,
+)
+
+SCHEMA = "pmp_shoot.regularized_sweep/1"
+
+# The two homotopies of the paper: the model parameter, its bang-singular and bang-bang ends (the
+# singular member at I = 0.12, b3 = 1 is the start of both singular branches), the shipped
+# bang-bang extremal at the bang-bang end, the default output directory and the analysis grid.
+PATHS = {
+    "inertia": {"symbol": "I", "singular_end": 0.12, "bangbang_end": 2.0,
+                "bangbang_file": "underwater_I2_best.json", "out": "results/regularized_inertia",
+                "grid_step": 0.02, "label": "I (|u_i| <= 1)"},
+    "u3_bound": {"symbol": "b3", "singular_end": 1.0, "bangbang_end": 0.08,
+                 "bangbang_file": "underwater_I012_b008_best.json",
+                 "out": "results/regularized_u3_bound", "grid_step": 0.005,
+                 "label": "u3 bound b3 (I = 0.12)"},
+}
+BASE = {"I": 0.12, "b3": 1.0}        # the bang-singular member's parameters
+
+
+def value_of(row: dict) -> float:
+    """The continuation parameter of a JSON line (lines from before --param existed: their I)."""
+    return float(row["value"] if "value" in row else row["I"])
+
+
+def runs_below(t: np.ndarray, a: np.ndarray, level: float, min_length: float) -> list[list[float]]:
+    """Maximal intervals where a < level (from samples), longer than ``min_length``."""
+    inside = a < level
+    out = []
+    k, n = 0, len(t)
+    while k < n:
+        if inside[k]:
+            j = k
+            while j + 1 < n and inside[j + 1]:
+                j += 1
+            t0, t1 = float(t[k]), float(t[j])
+            if t1 - t0 >= min_length:
+                out.append([t0, t1])
+            k = j + 1
+        else:
+            k += 1
+    return out
+
+
+def measure_member(shoot: RegularizedShooting, z: np.ndarray, args) -> dict:
+    """t_f, H drift and the interior intervals of u3 on a uniform sampling of the member."""
+    fl = shoot.flow
+    i = fl.control
+    lam0, tf, _ = shoot.unpack(z)
+    t = np.linspace(0.0, tf, args.npoints)
+    Y = shoot.states_at(z, t)
+    U = np.array([fl.controls(y) for y in Y])
+    H = np.array([fl.hamiltonian(y) for y in Y])
+    b = float(fl.flow.hi[i])
+    a = np.abs(U[:, i]) / b
+    deep = runs_below(t, a, args.depth, args.min_length)
+    half = runs_below(t, a, 0.5, args.min_length)
+    mins = [float(a[(t >= r[0]) & (t <= r[1])].min()) for r in deep]
+    # u3 against the singular feedback u3_sing(y) on the central half of each interval, relative to
+    # the bound: ~0 on a regularized singular arc, O(1) on a slow (smeared) switch of a bang-bang u3
+    agree, peak = [], []
+    for r0, r1 in deep:
+        q = (t >= r0 + 0.25 * (r1 - r0)) & (t <= r1 - 0.25 * (r1 - r0))
+        us = np.array([fl.sing.control(Y[k], U[k]) for k in np.flatnonzero(q)])
+        d = U[q, i] - us
+        agree.append(float(np.sqrt(np.mean(np.square(d))) / b) if len(d) else float("nan"))
+        peak.append(float(np.max(np.abs(us))) if len(us) else float("nan"))
+    sing = [r for r, g in zip(deep, agree) if g < args.agree]
+    # pointwise: the pieces where u3 is interior AND follows u3_sing to --agree * b3, longer than
+    # min-length (a regularized singular arc; the brief crossings of u3_sing inside a regularized
+    # chattering region are far shorter)
+    us_all = np.array([fl.sing.control(Y[k], U[k]) for k in range(len(t))])
+    off = np.where(a < args.depth, np.abs(U[:, i] - us_all) / b, np.inf)
+    pieces = runs_below(t, off, args.agree, args.min_length)
+    return {"tf": float(tf), "costate0": [float(v) for v in lam0],
+            "hamiltonian_drift": float(np.nanmax(np.abs(H - 1.0))),
+            "interior": deep, "interior_count": len(deep),
+            "interior_length": float(sum(r[1] - r[0] for r in deep)),
+            "longest_interior": float(max([r[1] - r[0] for r in deep], default=0.0)),
+            "interior_05_count": len(half),
+            "interior_05_length": float(sum(r[1] - r[0] for r in half)),
+            "min_abs_u3_interior": mins, "u3_minus_using_rms": agree, "max_abs_using_core": peak,
+            "singular": sing, "singular_count": len(sing),
+            "singular_length": float(sum(r[1] - r[0] for r in sing)),
+            "singular_pieces": pieces, "singular_pieces_count": len(pieces),
+            "singular_pieces_length": float(sum(r[1] - r[0] for r in pieces)),
+            "longest_singular_piece": float(max([r[1] - r[0] for r in pieces], default=0.0))}
+
+
+class Path1D:
+    """One homotopy: the regularized flow at eps, moved along the parameter ``symbol``."""
+
+    def __init__(self, model, param: str, eps: float) -> None:
+        self.param = param
+        self.spec = PATHS[param]
+        self.symbol = self.spec["symbol"]
+        self.eps = eps
+        self.flow = RegularizedFlow(model, "u3", {**BASE, "eps": eps})
+
+    def at(self, value: float) -> RegularizedFlow:
+        return self.flow.with_parameters({self.symbol: float(value)})
+
+    def solve(self, value: float, fractions: np.ndarray, z: np.ndarray, tol: float):
+        sh = RegularizedShooting(self.at(value), np.asarray(fractions, float))
+        return sh, sparse_newton(sh, z, tol=tol)
+
+
+def readapt(shoot: RegularizedShooting, z: np.ndarray, eps: float):
+    fr = adapted_fractions(shoot, z, shoot.nodes, eps=eps)
+    return shoot.refined(z, fr)
+
+
+def _member_json(sh: RegularizedShooting, z: np.ndarray, eps: float, parameters: dict) -> str:
+    lam0, tf, ys = sh.unpack(z)
+    return json.dumps({"eps": eps, "tf": float(tf), "costate0": [float(v) for v in lam0],
+                       "node_fractions": [float(v) for v in sh.fractions],
+                       "node_values": [[float(x) for x in v] for v in ys[1:]],
+                       "parameters": {**parameters, "eps": eps}}) + "\n"
+
+
+def start_member(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.ndarray]:
+    """The member at I = 0.12, b3 = 1 and ``eps`` (continued down from the shipped eps = 1e-2
+    member)."""
+    eps, flow = path.eps, path.flow
+    f = out / f"start_eps{eps:.0e}.json"
+    if f.is_file():
+        return start_from(flow, json.loads(f.read_text()))
+    ship = json.loads(shipped("underwater_I012_regularized.json").read_text())
+    sh, z = start_from(flow, ship)
+    seq = [e for e in eps_sequence(ship["parameters"]["eps"], eps) if e >= eps * (1 - 1e-9)]
+    steps = continue_eps(flow, z, sh.fractions, seq, nodes_for=default_nodes, measure_every=False,
+                         log=say)
+    last = steps[-1]
+    if not last.report.converged:
+        raise RuntimeError(f"eps continuation at I = 0.12 stopped at eps = {last.eps:.3g}")
+    f.write_text(_member_json(last.shoot, last.z, eps, dict(BASE)))
+    return last.shoot, last.z
+
+
+def start_bangbang(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.ndarray]:
+    """The regularized member at the bang-bang end next to the shipped bang-bang extremal (its
+    multiple-shooting nodes as the guess, then nodes refined)."""
+    eps, spec = path.eps, path.spec
+    f = out / f"start_bb_eps{eps:.0e}.json"
+    fl = path.at(spec["bangbang_end"])
+    if f.is_file():
+        return start_from(fl, json.loads(f.read_text()))
+    best = json.loads(shipped(spec["bangbang_file"]).read_text())
+    sh = RegularizedShooting(fl, np.asarray(best["extra"]["node_fractions"], float))
+    z = sh.vector(best["costate0"], best["tf"], [np.asarray(v, float) for v in best["extra"]["node_values"]])
+    sh, z = sh.refined(z, adapted_fractions(sh, z, default_nodes(eps), eps=eps))
+    rep = sparse_newton(sh, z, tol=2e-9)
+    say(f"bang-bang start at {path.symbol} = {spec['bangbang_end']:g}: {rep.reason}, "
+        f"t_f = {rep.z[fl.n]:.10f} (shooting extremal {best['tf']:.10f}), nodes = {sh.nodes}")
+    if not rep.converged:
+        raise RuntimeError(f"the regularized member next to the bang-bang extremal of "
+                           f"{spec['bangbang_file']} did not converge")
+    f.write_text(_member_json(sh, rep.z, eps, {**BASE, path.symbol: spec["bangbang_end"]}))
+    return sh, rep.z
+
+
+def _flags(row: dict) -> tuple[bool, bool, bool]:
+    """Interior intervals, singular intervals (rms test), singular pieces (pointwise test)."""
+    return (row["interior_count"] > 0, row.get("singular_count", 0) > 0,
+            row.get("singular_pieces_count", 0) > 0)
+
+
+def sweep(model, eps: float, args, out: Path) -> dict:
+    t_start = time.perf_counter()
+
+    def say(s: str) -> None:
+        print(f"[eps {eps:.0e} {time.perf_counter() - t_start:7.1f} s] {s}", flush=True)
+
+    path = Path1D(model, args.param, eps)
+    spec, sym = path.spec, path.symbol
+    bb = args.branch == "bangbang"
+    tag = "_bb" if bb else ""
+    v_first = spec["bangbang_end"] if bb else spec["singular_end"]
+    v_last = args.to if args.to is not None else (spec["singular_end"] if bb else spec["bangbang_end"])
+    sign = 1.0 if v_last > v_first else -1.0
+    jsonl = out / f"sweep{tag}_eps{eps:.0e}.jsonl"
+    state = out / f"state{tag}_eps{eps:.0e}.json"
+    rows: list[dict] = []
+    if args.resume and state.is_file() and jsonl.is_file():
+        st = json.loads(state.read_text())
+        rows = [json.loads(x) for x in jsonl.read_text().splitlines() if x.strip()]
+        value, h = float(st.get("value", st.get("I"))), st["step"]
+        shoot = RegularizedShooting(path.at(value), np.array(st["fractions"]))
+        z = np.array(st["z"])
+        say(f"resuming at {sym} = {value:.6g} ({len(rows)} lines)")
+    else:
+        jsonl.write_text("")
+        shoot, z = (start_bangbang if bb else start_member)(path, out, say)
+        shoot = RegularizedShooting(path.at(v_first), shoot.fractions)
+        value, h = v_first, args.step
+        rep = sparse_newton(shoot, z, tol=args.tol)
+        z = rep.z
+        row = record(path, shoot, z, rep, v_first, "sweep", args, jsonl)
+        rows.append(row)
+        say(line(row))
+
+    def save_state() -> None:
+        tmp = state.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"param": sym, "value": value, "step": h,
+                                   "fractions": list(shoot.fractions), "z": list(map(float, z))}))
+        tmp.replace(state)
+
+    save_state()
+    prev: tuple[float, np.ndarray] | None = None
+    since_adapt = 0
+    last_row = next((r for r in reversed(rows) if r["converged"] and r["phase"] == "sweep"), rows[-1])
+    while sign * (v_last - value) > 1e-12 and h >= args.min_step:
+        target = value + sign * min(h, sign * (v_last - value))
+        # land exactly on the requested profile values (members kept whole for the figure)
+        ahead = [v for v in args.profiles if 1e-12 < sign * (v - value) < sign * (target - value)]
+        if ahead:
+            target = min(ahead, key=lambda v: sign * v)
+        zp = z
+        if prev is not None and prev[0] != value:
+            zp = z + (target - value) / (value - prev[0]) * (z - prev[1])
+        t0 = time.perf_counter()
+        sh, rep = path.solve(target, shoot.fractions, zp, args.tol)
+        if not rep.converged:
+            sh_a, z_a = readapt(shoot, z, eps)
+            sh, rep = path.solve(target, sh_a.fractions, z_a, args.tol)
+            if rep.converged:
+                shoot = sh_a
+        if not rep.converged:
+            say(f"{sym} = {target:.6g}: {rep.reason}; halving the step to {h / 2:.3g}")
+            h /= 2
+            prev = None
+            continue
+        row = record(path, sh, rep.z, rep, target, "sweep", args, jsonl, time.perf_counter() - t0)
+        rows.append(row)
+        say(line(row))
+        # bracket each change: interior (or singular) intervals at one of `value`, `target` only
+        for k in (0, 1, 2):
+            if _flags(last_row)[k] != _flags(row)[k]:
+                rows += bisect(path, value, z, shoot, target, k, _flags(last_row)[k], args, jsonl, say)
+        prev = (value, z) if np.array_equal(sh.fractions, shoot.fractions) else None
+        value, z, shoot, last_row = target, rep.z, sh, row
+        since_adapt += 1
+        if since_adapt >= args.adapt_every:
+            shoot, z = readapt(shoot, z, eps)
+            prev, since_adapt = None, 0
+        h = min(h * 1.5, args.step) if rep.iterations <= 4 else h
+        save_state()
+    say(f"sweep ended at {sym} = {value:.6g} (step {h:.3g})")
+    return summarize_eps(eps, [json.loads(x) for x in jsonl.read_text().splitlines() if x.strip()],
+                         args.branch)
+
+
+def bisect(path: Path1D, v_lo, z_lo, sh_lo, v_hi, flag: int, has_lo: bool, args, jsonl,
+           say) -> list[dict]:
+    """Bisect between v_lo (solved: z_lo, sh_lo; interior (flag 0), singular (flag 1) intervals
+    or singular pieces (flag 2) there iff ``has_lo``) and v_hi (the opposite), each midpoint
+    solved from the nearer solved v_lo side."""
+    rows = []
+    for _ in range(args.bisect):
+        mid = 0.5 * (v_lo + v_hi)
+        t0 = time.perf_counter()
+        sh, rep = path.solve(mid, sh_lo.fractions, z_lo, args.tol)
+        if not rep.converged:
+            say(f"bisection {path.symbol} = {mid:.6g}: {rep.reason}")
+            break
+        row = record(path, sh, rep.z, rep, mid, "bisection", args, jsonl, time.perf_counter() - t0)
+        rows.append(row)
+        say(line(row))
+        if _flags(row)[flag] == has_lo:
+            v_lo, z_lo, sh_lo = mid, rep.z, sh
+        else:
+            v_hi = mid
+    return rows
+
+
+def record(path: Path1D, shoot, z, rep, value, phase, args, jsonl, seconds=None) -> dict:
+    row = {"schema": SCHEMA, "param": path.symbol, "value": float(value), path.symbol: float(value),
+           "eps": path.eps, "phase": phase,
+           "converged": bool(rep.converged), "reason": rep.reason,
+           "residual_norm": float(rep.residual_norm), "nodes": shoot.nodes,
+           "iterations": int(rep.iterations)}
+    row.update(measure_member(shoot, z, args))
+    row["seconds"] = float(rep.seconds if seconds is None else seconds)
+    if phase == "sweep" and any(abs(value - v) < 1e-12 for v in args.profiles):
+        tag = "_bb" if args.branch == "bangbang" else ""
+        member = jsonl.parent / f"member{tag}_eps{path.eps:.0e}_{path.symbol}{value:g}.json"
+        member.write_text(_member_json(shoot, z, path.eps, {**BASE, path.symbol: float(value)}))
+    with open(jsonl, "a") as fh:
+        fh.write(json.dumps(row) + "\n")
+    return row
+
+
+def line(r: dict) -> str:
+    sym = r.get("param", "I")
+    return (f"{sym} = {value_of(r):.6f} ({r['phase']}): t_f = {r['tf']:.10f}, "
+            f"|S| = {r['residual_norm']:.1e}, "
+            f"max|H-1| = {r['hamiltonian_drift']:.1e}, interior u3 arcs {r['interior_count']} "
+            f"(length {r['interior_length']:.4f}, longest {r['longest_interior']:.4f}), singular "
+            f"{r.get('singular_count', '-')} (length {r.get('singular_length', float('nan')):.4f}), "
+            f"singular pieces {r.get('singular_pieces_count', '-')} "
+            f"(length {r.get('singular_pieces_length', float('nan')):.4f}), "
+            f"{r['seconds']:.1f} s")
+
+
+def summarize_eps(eps: float, rows: list[dict], branch: str = "singular") -> dict:
+    """Per run: the bracket of the last member with interior intervals (from the bang-singular
+    side), all brackets of changes, and the longest interior interval extrapolated to zero."""
+    ok = sorted((r for r in rows if r["converged"]), key=value_of)
+    changes = [[value_of(a), value_of(b)] for a, b in zip(ok, ok[1:])
+               if (a["interior_count"] > 0) != (b["interior_count"] > 0)]
+    # the member with interior intervals farthest toward the bang-bang end, and the nearest one
+    # without beyond it
+    param = ok[0].get("param", "I") if ok else "I"
+    spec = PATHS[_param_name(param)]
+    toward = 1.0 if spec["bangbang_end"] > spec["singular_end"] else -1.0
+    walk = sorted(ok, key=lambda r: toward * value_of(r))
+    inner = [toward * value_of(r) for r in walk if r["interior_count"] > 0]
+    lo = toward * max(inner) if inner else None
+    beyond = [toward * value_of(r) for r in walk
+              if r["interior_count"] == 0 and (lo is None or toward * value_of(r) > toward * lo)]
+    hi = toward * min(beyond) if beyond else None
+    # linear extrapolation of the longest interior interval to zero over the last interior points
+    tail = [r for r in walk if r["interior_count"] > 0][-3:]
+    zero = None
+    if len(tail) >= 2:
+        x = np.array([value_of(r) for r in tail])
+        y = np.array([r["longest_interior"] for r in tail])
+        c = np.polyfit(x, y, 1)
+        if c[0] * toward < 0:
+            zero = float(-c[1] / c[0])
+    return {"eps": eps, "branch": branch, "param": param, "bracket": [lo, hi], "changes": changes,
+            "longest_interior_zero_linear": zero,
+            "members": len(ok), "range": [value_of(ok[0]), value_of(ok[-1])] if ok else None,
+            "max_residual": max((r["residual_norm"] for r in ok), default=None),
+            "max_hamiltonian_drift": max((r["hamiltonian_drift"] for r in ok), default=None)}
+
+
+def _param_name(symbol: str) -> str:
+    return next(k for k, v in PATHS.items() if v["symbol"] == symbol)
+
+
+def load_runs(out: Path) -> dict[tuple[str, float], list[dict]]:
+    """All sweep files in ``out``: (branch, eps) -> converged rows sorted by the parameter (one
+    per value)."""
+    runs = {}
+    for f in sorted(out.glob("sweep*_eps*.jsonl")):
+        branch = "bangbang" if f.name.startswith("sweep_bb") else "singular"
+        rows = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
+        rows = {round(value_of(r), 9): r for r in rows if r["converged"]}
+        if rows:
+            runs[(branch, float(next(iter(rows.values()))["eps"]))] = [rows[k] for k in sorted(rows)]
+    return runs
+
+
+def analysis(out: Path, grid: np.ndarray) -> dict:
+    """On a common grid of the parameter (linear interpolation between accepted members of each
+    run): t_f, the total interior length and the singular length per (branch, eps); per eps the
+    value where the two branches' t_f cross (t_f(singular branch) - t_f(bang-bang branch) changes
+    sign); per run the brackets where singular arcs (u3 ~ u3_sing) and where interior intervals
+    appear or vanish (in increasing parameter)."""
+    runs = load_runs(out)
+    table, crossing, onsets, interior, piece_changes = [], {}, {}, {}, {}
+    for (branch, eps), rows in sorted(runs.items()):
+        x = np.array([value_of(r) for r in rows])
+        key = f"{branch}_eps{eps:.0e}"
+        g = grid[(grid >= x.min() - 1e-9) & (grid <= x.max() + 1e-9)]
+        for col in ("tf", "interior_length", "singular_length", "singular_pieces_length"):
+            y = np.array([r.get(col, np.nan) for r in rows], float)
+            for v, val in zip(g, np.interp(g, x, y)):
+                table.append({"run": key, rows[0].get("param", "I"): float(v), "quantity": col,
+                              "value": float(val)})
+        inn = [r["interior_count"] > 0 for r in rows]
+        interior[key] = [[value_of(rows[k]), value_of(rows[k + 1]), "vanish" if inn[k] else "appear"]
+                         for k in range(len(rows) - 1) if inn[k] != inn[k + 1]]
+        has = [r.get("singular_count", 0) > 0 for r in rows]
+        onsets[key] = [[value_of(rows[k]), value_of(rows[k + 1]), "vanish" if has[k] else "appear"]
+                       for k in range(len(rows) - 1) if has[k] != has[k + 1]]
+        if "singular_pieces_count" in rows[0]:
+            pc = [r["singular_pieces_count"] > 0 for r in rows]
+            piece_changes[key] = [[value_of(rows[k]), value_of(rows[k + 1]),
+                                   "vanish" if pc[k] else "appear"]
+                                  for k in range(len(rows) - 1) if pc[k] != pc[k + 1]]
+    for eps in sorted({e for _, e in runs}):
+        if ("singular", eps) in runs and ("bangbang", eps) in runs:
+            a, b = runs[("singular", eps)], runs[("bangbang", eps)]
+            xa, xb = np.array([value_of(r) for r in a]), np.array([value_of(r) for r in b])
+            lo, hi = max(xa.min(), xb.min()), min(xa.max(), xb.max())
+            if not lo < hi:
+                continue
+            xs = np.linspace(lo, hi, 4001)
+            d = np.interp(xs, xa, [r["tf"] for r in a]) - np.interp(xs, xb, [r["tf"] for r in b])
+            k = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1]))
+            crossing[f"eps{eps:.0e}"] = {
+                "value": [float(xs[j] - d[j] * (xs[j + 1] - xs[j]) / (d[j + 1] - d[j])) for j in k],
+                "tf_singular_minus_bangbang_at": {f"{v:g}": float(np.interp(v, xs, d))
+                                                  for v in grid[::10] if lo <= v <= hi}}
+    return {"grid_table": table, "branch_crossing": crossing, "singular_arc_changes": onsets,
+            "interior_changes": interior, "singular_piece_changes": piece_changes}
+
+
+def merge_summary(path: Path, entry: dict) -> list[dict]:
+    """The per-eps summaries already in ``path`` (other runs), with this eps replaced."""
+    old = json.loads(path.read_text()).get("per_eps", []) if path.is_file() else []
+    keep = [e for e in old if abs(e["eps"] / entry["eps"] - 1.0) > 1e-9
+            or e.get("branch", "singular") != entry["branch"]]
+    return sorted(keep + [entry], key=lambda e: (e.get("branch", "singular"), -e["eps"]))
+
+
+def figure(out: Path, param: str, runs) -> None:
+    """t_f(singular branch) - t_f(bang-bang branch) against the parameter per eps, and the total
+    interior length and the singular length (u3 ~ u3_sing) against it, one curve per (branch,
+    eps)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    spec = PATHS[param]
+    sym = spec["symbol"]
+    sing_name = f"from {sym} = {spec['singular_end']:g} (singular)"
+    bb_name = f"from {sym} = {spec['bangbang_end']:g} (bang-bang)"
+    data = load_runs(out)
+    epss = sorted({e for _, e in data}, reverse=True)
+    color = {e: plt.cm.viridis(k / max(len(epss) - 1, 1)) for k, e in enumerate(epss)}
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    for eps in epss:
+        if ("singular", eps) in data and ("bangbang", eps) in data:
+            a, b = data[("singular", eps)], data[("bangbang", eps)]
+            xa, xb = np.array([value_of(r) for r in a]), np.array([value_of(r) for r in b])
+            lo, hi = max(xa.min(), xb.min()), min(xa.max(), xb.max())
+            if lo < hi:
+                xs = np.linspace(lo, hi, 800)
+                d = np.interp(xs, xa, [r["tf"] for r in a]) - np.interp(xs, xb, [r["tf"] for r in b])
+                ax[0].plot(xs, d, color=color[eps], label=f"eps = {eps:.0e}")
+        elif ("singular", eps) in data:
+            a = data[("singular", eps)]
+            ax[0].plot([value_of(r) for r in a], [r["tf"] for r in a], color=color[eps],
+                       label=f"eps = {eps:.0e}")
+    if ax[0].lines and any(("bangbang", e) in data for e in epss):
+        ax[0].axhline(0.0, color="k", lw=0.6)
+        ax[0].set_ylim(-1e-3, 3e-3)
+        ax[0].set_ylabel(f"t_f({sing_name}) - t_f({bb_name})", fontsize=8)
+    else:
+        ax[0].set_ylabel("t_f")
+    ax[0].legend(fontsize=8)
+    for branch, eps in runs:
+        rows = data.get((branch, eps))
+        if not rows:
+            continue
+        x = np.array([value_of(r) for r in rows])
+        lab = f"{bb_name if branch == 'bangbang' else sing_name}, eps = {eps:.0e}"
+        ls = "--" if branch == "bangbang" else "-"
+        ax[1].plot(x, [r["interior_length"] for r in rows], ls, color=color[eps], lw=1, label=lab)
+        if "singular_pieces_length" in rows[0]:
+            ax[2].plot(x, [r["singular_pieces_length"] for r in rows], ls, color=color[eps], lw=1,
+                       label=lab)
+        elif "singular_length" in rows[0]:
+            ax[2].plot(x, [r["singular_length"] for r in rows], ls, color=color[eps], lw=0.6,
+                       alpha=0.6, label=lab + " (rms test)")
+    ax[1].set_ylabel("total length of |u3| < 0.9 b3 intervals")
+    ax[1].set_title(f"solid: branch {sing_name}, dashed: {bb_name}", fontsize=9)
+    ax[2].set_ylabel("length of singular pieces: |u3 - u3_sing| < 0.05 b3")
+    for a in ax:
+        a.set_xlabel(spec["label"])
+        a.grid(alpha=0.3)
+    ax[1].legend(fontsize=7)
+    ax[2].legend(fontsize=7)
+    fig.suptitle(f"Regularized extremals continued in {spec['label']}: the branches and their "
+                 "u3 interior arcs")
+    fig.tight_layout()
+    fig.savefig(out / f"regularized_{param}.png", dpi=100)
+    plt.close(fig)
+
+
+def profiles_figure(out: Path, param: str, model) -> Path | None:
+    """u3 / b3 and u3_sing / b3 against t on the kept members (member*_eps*_<symbol><value>.json):
+    one panel per value, the smallest eps drawn; the regularized singular arcs are where the two
+    curves coincide inside the bounds."""
+    import re
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sym = PATHS[param]["symbol"]
+    found: dict[float, tuple[float, Path]] = {}
+    for f in out.glob(f"member_eps*_{sym}*.json"):
+        m = re.match(rf"member_eps(.+)_{sym}(.+)\.json$", f.name)
+        if not m:
+            continue
+        eps, v = float(m.group(1)), float(m.group(2))
+        if v not in found or eps < found[v][0]:
+            found[v] = (eps, f)
+    if not found:
+        return None
+    values = sorted(found, reverse=PATHS[param]["bangbang_end"] < PATHS[param]["singular_end"])
+    fig, axes = plt.subplots(len(values), 1, figsize=(11, 1.9 * len(values) + 0.6), sharex=True,
+                             squeeze=False)
+    flow = None
+    for ax, v in zip(axes[:, 0], values):
+        eps, f = found[v]
+        member = json.loads(f.read_text())
+        flow = (flow or Path1D(model, param, eps).flow)
+        sh, z = start_from(flow.with_parameters({sym: v, "eps": eps}), member)
+        fl = sh.flow
+        b = float(fl.flow.hi[fl.control])
+        t = np.linspace(0.0, sh.unpack(z)[1], 6001)
+        Y = sh.states_at(z, t)
+        U = np.array([fl.controls(y) for y in Y])
+        us = np.array([fl.sing.control(Y[k], U[k]) for k in range(len(t))])
+        ax.plot(t, U[:, fl.control] / b, lw=1.1, label="u3 / b3")
+        ax.plot(t, np.clip(us / b, -1.6, 1.6), lw=0.7, label="u3_sing(w, lambda) / b3")
+        ax.set_ylim(-1.3, 1.3)
+        ax.grid(alpha=0.3)
+        ax.text(0.005, 0.92, f"{sym} = {v:g}, eps = {eps:.0e}, t_f = {member['tf']:.7f}",
+                transform=ax.transAxes, fontsize=8, va="top",
+                bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    axes[0, 0].legend(fontsize=7, loc="upper right", ncol=2)
+    axes[-1, 0].set_xlabel("t")
+    fig.suptitle(f"Regularized extremals along the homotopy in {PATHS[param]['label']}: u3 and the "
+                 "singular feedback (singular arcs where they coincide)", fontsize=10)
+    fig.tight_layout()
+    target = out / f"profiles_{param}.png"
+    fig.savefig(target, dpi=90)
+    plt.close(fig)
+    return target
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--param", choices=tuple(PATHS), default="inertia")
+    ap.add_argument("--eps", type=float, nargs="+", default=[1e-5, 1e-4])
+    ap.add_argument("--branch", choices=("singular", "bangbang"), default="singular",
+                    help="singular: from the bang-singular end (I = 0.12, b3 = 1); bangbang: from the "
+                         "shipped bang-bang extremal at the other end (I = 2, or b3 = 0.08)")
+    ap.add_argument("--to", type=float, default=None,
+                    help="where the path ends (default: the other end of the homotopy)")
+    ap.add_argument("--step", type=float, default=0.02)
+    ap.add_argument("--min-step", type=float, default=1e-4)
+    ap.add_argument("--tol", type=float, default=2e-9)
+    ap.add_argument("--depth", type=float, default=0.9, help="interior: |u3| < depth * b3")
+    ap.add_argument("--min-length", type=float, default=0.03)
+    ap.add_argument("--agree", type=float, default=0.05,
+                    help="singular: rms |u3 - u3_sing| / b3 on the central half of the interval below this")
+    ap.add_argument("--npoints", type=int, default=8001)
+    ap.add_argument("--adapt-every", type=int, default=4)
+    ap.add_argument("--bisect", type=int, default=5)
+    ap.add_argument("--profiles", type=float, nargs="*", default=[],
+                    help="parameter values where the whole member is kept (member[_bb]_eps<eps>_"
+                         "<symbol><value>.json) and drawn in profiles_<param>.png")
+    ap.add_argument("--out", default=None, help="default: results/regularized_<param>")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--no-figure", action="store_true")
+    ap.add_argument("--report-only", action="store_true",
+                    help="no solving: rebuild summary.json's analysis and the figure from the files")
+    args = ap.parse_args(argv)
+    spec = PATHS[args.param]
+    if not all(e > 0 for e in args.eps) or not args.step > 0 or (args.to is not None and not args.to > 0):
+        print("error: eps, step and --to must be > 0", file=sys.stderr)
+        return 2
+    out = Path(args.out or spec["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    model = get_model("underwater_vehicle")
+    t0 = time.perf_counter()
+    status = 0
+    old = json.loads((out / "summary.json").read_text()) if (out / "summary.json").is_file() else {}
+    summ = {"schema": SCHEMA, "param": spec["symbol"],
+            "settings": {k: v for k, v in vars(args).items() if k != "resume"},
+            "per_eps": old.get("per_eps", [])}
+    for eps in [] if args.report_only else args.eps:
+        try:
+            s = sweep(model, eps, args, out)
+        except RuntimeError as exc:      # a start that cannot be reached: a reported result
+            print(f"eps = {eps:.0e}: not converged: {exc}", flush=True)
+            status = 1
+            continue
+        s["seconds_total"] = time.perf_counter() - t0
+        summ["per_eps"] = merge_summary(out / "summary.json", s)
+        print(f"eps = {eps:.0e}: last interior intervals bracketed in {s['bracket']}, longest "
+              f"interior -> 0 (linear) at {s['longest_interior_zero_linear']}", flush=True)
+        (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+    lo, hi = sorted((spec["singular_end"], spec["bangbang_end"]))
+    summ["analysis"] = analysis(out, np.round(np.arange(lo, hi + 1e-9, spec["grid_step"]), 6))
+    (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+    sym = spec["symbol"]
+    for k, v in summ["analysis"]["branch_crossing"].items():
+        print(f"{k}: t_f(singular branch) = t_f(bang-bang branch) at {sym} = {v['value']}; "
+              f"difference {v['tf_singular_minus_bangbang_at']}")
+    for k, v in summ["analysis"]["singular_arc_changes"].items():
+        print(f"{k}: singular arcs (u3 ~ u3_sing) appear / vanish between {v}; interior u3 "
+              f"intervals between {summ['analysis']['interior_changes'][k]}")
+    if not args.no_figure:
+        figure(out, args.param, list(load_runs(out)))
+        profiles_figure(out, args.param, model)
+    print(f"total {time.perf_counter() - t0:.1f} s")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
