@@ -76,11 +76,15 @@ SCHEMA = "pmp_shoot.regularized_sweep/1"
 PATHS = {
     "inertia": {"symbol": "I", "singular_end": 0.12, "bangbang_end": 2.0,
                 "bangbang_file": "underwater_I2_best.json", "out": "results/regularized_inertia",
-                "grid_step": 0.02, "label": "I (|u_i| <= 1)"},
+                "grid_step": 0.02, "label": "I (|u_i| <= 1)", "marks": (), "zoom": None},
     "u3_bound": {"symbol": "b3", "singular_end": 1.0, "bangbang_end": 0.08,
                  "bangbang_file": "underwater_I012_b008_best.json",
                  "out": "results/regularized_u3_bound", "grid_step": 0.005,
-                 "label": "u3 bound b3 (I = 0.12)"},
+                 "label": "u3 bound b3 (I = 0.12)", "zoom": (0.08, 0.4),
+                 # the paper's value, and the bang-bang structure change found by shooting and
+                 # continuation (scripts/transition_u3_bound.py, README)
+                 "marks": ((0.107, "paper's transition 0.107", "r"),
+                           (0.1049, "shooting: u3's switch at t_f/2 splits in three (0.1049)", "k"))},
 }
 BASE = {"I": 0.12, "b3": 1.0}        # the bang-singular member's parameters
 
@@ -370,36 +374,45 @@ def line(r: dict) -> str:
 
 
 def summarize_eps(eps: float, rows: list[dict], branch: str = "singular") -> dict:
-    """Per run: the bracket of the last member with interior intervals (from the bang-singular
-    side), all brackets of changes, and the longest interior interval extrapolated to zero."""
+    """Per run: the brackets of the last member with interior intervals and of the last with
+    singular pieces (walking toward the bang-bang end), all brackets of interior changes, and the
+    longest interior interval and the singular pieces' length extrapolated to zero (`edge`)."""
     ok = sorted((r for r in rows if r["converged"]), key=value_of)
     changes = [[value_of(a), value_of(b)] for a, b in zip(ok, ok[1:])
                if (a["interior_count"] > 0) != (b["interior_count"] > 0)]
-    # the member with interior intervals farthest toward the bang-bang end, and the nearest one
-    # without beyond it
     param = ok[0].get("param", "I") if ok else "I"
     spec = PATHS[_param_name(param)]
     toward = 1.0 if spec["bangbang_end"] > spec["singular_end"] else -1.0
-    walk = sorted(ok, key=lambda r: toward * value_of(r))
-    inner = [toward * value_of(r) for r in walk if r["interior_count"] > 0]
-    lo = toward * max(inner) if inner else None
-    beyond = [toward * value_of(r) for r in walk
-              if r["interior_count"] == 0 and (lo is None or toward * value_of(r) > toward * lo)]
-    hi = toward * min(beyond) if beyond else None
-    # linear extrapolation of the longest interior interval to zero over the last interior points
-    tail = [r for r in walk if r["interior_count"] > 0][-3:]
-    zero = None
-    if len(tail) >= 2:
-        x = np.array([value_of(r) for r in tail])
-        y = np.array([r["longest_interior"] for r in tail])
-        c = np.polyfit(x, y, 1)
-        if c[0] * toward < 0:
-            zero = float(-c[1] / c[0])
-    return {"eps": eps, "branch": branch, "param": param, "bracket": [lo, hi], "changes": changes,
-            "longest_interior_zero_linear": zero,
+    bracket, zero = edge(ok, toward, "interior_count", "longest_interior")
+    pieces, pieces_zero = edge(ok, toward, "singular_pieces_count", "singular_pieces_length")
+    return {"eps": eps, "branch": branch, "param": param, "bracket": bracket, "changes": changes,
+            "longest_interior_zero_linear": zero, "singular_pieces_bracket": pieces,
+            "singular_pieces_length_zero_linear": pieces_zero,
             "members": len(ok), "range": [value_of(ok[0]), value_of(ok[-1])] if ok else None,
             "max_residual": max((r["residual_norm"] for r in ok), default=None),
             "max_hamiltonian_drift": max((r["hamiltonian_drift"] for r in ok), default=None)}
+
+
+def edge(rows: list[dict], toward: float, count: str, length: str
+         ) -> tuple[list[float | None], float | None]:
+    """The last member with ``count`` > 0 walking toward the bang-bang end (direction ``toward``)
+    and the nearest member beyond it without; and where ``length`` extrapolates linearly to zero
+    from the last three members with ``count`` > 0 (None without a decreasing trend)."""
+    walk = sorted((r for r in rows if count in r), key=lambda r: toward * value_of(r))
+    inner = [r for r in walk if r[count] > 0]
+    if not inner:
+        return [None, None], None
+    lo = value_of(inner[-1])
+    beyond = [value_of(r) for r in walk if r[count] == 0 and toward * value_of(r) > toward * lo]
+    hi = beyond[0] if beyond else None
+    zero = None
+    if len(inner) >= 2:
+        x = np.array([value_of(r) for r in inner[-3:]])
+        y = np.array([r[length] for r in inner[-3:]])
+        c = np.polyfit(x, y, 1)
+        if c[0] * toward < 0:
+            zero = float(-c[1] / c[0])
+    return [lo, hi], zero
 
 
 def _param_name(symbol: str) -> str:
@@ -465,11 +478,20 @@ def analysis(out: Path, grid: np.ndarray) -> dict:
             "interior_changes": interior, "singular_piece_changes": piece_changes}
 
 
-def merge_summary(path: Path, entry: dict) -> list[dict]:
-    """The per-eps summaries already in ``path`` (other runs), with this eps replaced."""
-    old = json.loads(path.read_text()).get("per_eps", []) if path.is_file() else []
-    keep = [e for e in old if abs(e["eps"] / entry["eps"] - 1.0) > 1e-9
-            or e.get("branch", "singular") != entry["branch"]]
+def _same_run(a: dict, b: dict) -> bool:
+    return abs(a["eps"] / b["eps"] - 1.0) <= 1e-9 and a.get("branch", "singular") == b["branch"]
+
+
+def _old_entry(entries: list[dict], entry: dict) -> dict:
+    return next((e for e in entries if _same_run(e, entry)), {})
+
+
+def merge_summary(path: Path, entry: dict, old: list[dict] | None = None) -> list[dict]:
+    """The per-eps summaries already in ``path`` (other runs; or ``old``), with this run
+    replaced."""
+    if old is None:
+        old = json.loads(path.read_text()).get("per_eps", []) if path.is_file() else []
+    keep = [e for e in old if not _same_run(e, entry)]
     return sorted(keep + [entry], key=lambda e: (e.get("branch", "singular"), -e["eps"]))
 
 
@@ -530,6 +552,14 @@ def figure(out: Path, param: str, runs) -> None:
     for a in ax:
         a.set_xlabel(spec["label"])
         a.grid(alpha=0.3)
+    for a in ax[1:]:
+        if spec["zoom"]:
+            a.set_xlim(*spec["zoom"])
+            top = [np.max(y[(x >= spec["zoom"][0]) & (x <= spec["zoom"][1])], initial=0.0)
+                   for x, y in (map(np.asarray, ln.get_data()) for ln in a.lines)]
+            a.set_ylim(-0.02, 1.08 * max(top, default=1.0) + 0.02)
+        for v, text, c in spec["marks"]:
+            a.axvline(v, color=c, ls=":", lw=1, label=text)
     ax[1].legend(fontsize=7)
     ax[2].legend(fontsize=7)
     fig.suptitle(f"Regularized extremals continued in {spec['label']}: the branches and their "
@@ -645,8 +675,19 @@ def main(argv=None) -> int:
         s["seconds_total"] = time.perf_counter() - t0
         summ["per_eps"] = merge_summary(out / "summary.json", s)
         print(f"eps = {eps:.0e}: last interior intervals bracketed in {s['bracket']}, longest "
-              f"interior -> 0 (linear) at {s['longest_interior_zero_linear']}", flush=True)
+              f"interior -> 0 (linear) at {s['longest_interior_zero_linear']}; last singular pieces "
+              f"in {s['singular_pieces_bracket']}, their length -> 0 (linear) at "
+              f"{s['singular_pieces_length_zero_linear']}", flush=True)
         (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+    if args.report_only:         # per-run summaries recomputed from the files (new keys too)
+        for f in sorted(out.glob("sweep*_eps*.jsonl")):
+            rows = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
+            if rows:
+                branch = "bangbang" if f.name.startswith("sweep_bb") else "singular"
+                entry = summarize_eps(float(rows[0]["eps"]), rows, branch)
+                entry.update({k: v for k, v in _old_entry(summ["per_eps"], entry).items()
+                              if k not in entry})
+                summ["per_eps"] = merge_summary(out / "summary.json", entry, summ["per_eps"])
     lo, hi = sorted((spec["singular_end"], spec["bangbang_end"]))
     summ["analysis"] = analysis(out, np.round(np.arange(lo, hi + 1e-9, spec["grid_step"]), 6))
     (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")

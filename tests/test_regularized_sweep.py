@@ -62,3 +62,57 @@ def test_one_step_in_the_u3_bound_keeps_u3_inside_the_new_bound():
 def test_value_of_reads_old_and_new_lines():
     assert sweep.value_of({"I": 0.5}) == 0.5
     assert sweep.value_of({"param": "b3", "value": 0.107, "b3": 0.107}) == 0.107
+
+
+def test_edge_brackets_the_last_member_with_pieces_toward_the_bang_bang_end():
+    """u3 bound: the bang-bang end is the small b3, so the walk goes downward; lengths 0.3, 0.2,
+    0.1 at b3 = 0.18, 0.17, 0.16 extrapolate to zero at 0.15, and 0.155 (none) closes the bracket."""
+    rows = [{"param": "b3", "value": v, "singular_pieces_count": c, "singular_pieces_length": L}
+            for v, c, L in ((0.2, 2, 0.4), (0.18, 2, 0.3), (0.17, 2, 0.2), (0.16, 2, 0.1),
+                            (0.155, 0, 0.0), (0.12, 0, 0.0))]
+    bracket, zero = sweep.edge(rows, -1.0, "singular_pieces_count", "singular_pieces_length")
+    assert bracket == [0.16, 0.155]
+    assert abs(zero - 0.15) < 1e-9
+    # inertia: the bang-bang end is the large I; a growing length has no zero
+    rows = [{"I": v, "interior_count": 1, "longest_interior": L} for v, L in ((0.5, 0.1), (0.6, 0.2))]
+    assert sweep.edge(rows, 1.0, "interior_count", "longest_interior") == ([0.6, None], None)
+
+
+_DATA = Path(__file__).resolve().parent / "data"
+
+
+def _settings(**kw):
+    from types import SimpleNamespace
+
+    base = {"npoints": 8001, "depth": 0.9, "min_length": 0.03, "agree": 0.05}
+    base.update(kw)
+    return SimpleNamespace(**base)
+
+
+def test_the_last_singular_arcs_in_the_u3_bound_homotopy():
+    """I = 0.12, eps = 1e-6, members of `--param u3_bound` kept at b3 = 0.155 and 0.145
+    (tests/data): re-solved by multiple shooting they converge to the stored t_f; at 0.155 u3
+    follows the singular feedback on two pieces symmetric about t_f/2 (0.052 long each, inside
+    |t - t_f/2| < 0.16, |u3_sing| < 0.02 there), at 0.145 nowhere for 0.03 -- while u3 still has
+    interior (regularized fast-switching) intervals there."""
+    path = sweep.Path1D(get_model("underwater_vehicle"), "u3_bound", 1e-6)
+    found = {}
+    for b3 in (0.155, 0.145):
+        member = json.loads((_DATA / f"member_eps1e-06_b3{b3:g}.json").read_text())
+        assert member["parameters"]["b3"] == b3
+        sh, z = start_from(path.at(b3), member)
+        rep = sparse_newton(sh, z, tol=2e-9)
+        assert rep.converged, rep.reason
+        tf = float(rep.z[sh.flow.n])
+        assert abs(tf - member["tf"]) < 1e-8
+        m = sweep.measure_member(sh, rep.z, _settings())
+        assert m["hamiltonian_drift"] < 1e-9
+        found[b3] = (tf, m)
+    tf, m = found[0.155]
+    assert m["singular_pieces_count"] == 2
+    (a0, a1), (b0, b1) = m["singular_pieces"]
+    assert abs((a0 + b1) - tf) < 2e-3 and abs((a1 + b0) - tf) < 2e-3      # symmetric about t_f/2
+    assert 0.04 < a1 - a0 < 0.065 and b1 < tf / 2 + 0.16
+    assert max(m["max_abs_using_core"]) < 0.02
+    tf, m = found[0.145]
+    assert m["singular_pieces_count"] == 0 and m["interior_count"] > 0
