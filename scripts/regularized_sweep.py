@@ -602,7 +602,7 @@ def profiles_figure(out: Path, param: str, model) -> Path | None:
         sh, z = start_from(flow.with_parameters({sym: v, "eps": eps}), member)
         fl = sh.flow
         b = float(fl.flow.hi[fl.control])
-        t = np.linspace(0.0, sh.unpack(z)[1], 6001)
+        t = np.linspace(0.0, sh.unpack(z)[1], 20001)
         Y = sh.states_at(z, t)
         U = np.array([fl.controls(y) for y in Y])
         us = np.array([fl.sing.control(Y[k], U[k]) for k in range(len(t))])
@@ -610,14 +610,16 @@ def profiles_figure(out: Path, param: str, model) -> Path | None:
         ax.plot(t, np.clip(us / b, -1.6, 1.6), lw=0.7, label="u3_sing(w, lambda) / b3")
         ax.set_ylim(-1.3, 1.3)
         ax.grid(alpha=0.3)
-        ax.text(0.005, 0.92, f"{sym} = {v:g}, eps = {eps:.0e}, t_f = {member['tf']:.7f}",
+        sw = int(np.count_nonzero(np.diff(np.sign(U[:, fl.control])) != 0))
+        ax.text(0.005, 0.92, f"{sym} = {v:g}, eps = {eps:.0e}, t_f = {member['tf']:.7f}, "
+                f"u3 changes sign {sw} times",
                 transform=ax.transAxes, fontsize=8, va="top",
                 bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
     axes[0, 0].legend(fontsize=7, loc="upper right", ncol=2)
     axes[-1, 0].set_xlabel("t")
     fig.suptitle(f"Regularized extremals along the homotopy in {PATHS[param]['label']}: u3 and the "
                  "singular feedback (singular arcs where they coincide)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.975))
     target = out / f"profiles_{param}.png"
     fig.savefig(target, dpi=90)
     plt.close(fig)
