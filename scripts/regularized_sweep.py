@@ -89,6 +89,23 @@ PATHS = {
 BASE = {"I": 0.12, "b3": 1.0}        # the bang-singular member's parameters
 
 
+def read_rows(path: Path, repair: bool = False) -> list[dict]:
+    """The JSON lines of a sweep file; a last line cut by an interrupted run is skipped (and, with
+    ``repair``, removed from the file so that appending starts on a clean line)."""
+    text = path.read_text() if path.is_file() else ""
+    rows, good = [], 0
+    for line in text.splitlines(keepends=True):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
+        good += len(line)
+    if repair and good != len(text):
+        kept = text[:good]
+        path.write_text(kept if kept.endswith("\n") or not kept else kept + "\n")
+    return [r for r in rows if r]
+
+
 def value_of(row: dict) -> float:
     """The continuation parameter of a JSON line (lines from before --param existed: their I)."""
     return float(row["value"] if "value" in row else row["I"])
@@ -252,12 +269,20 @@ def sweep(model, eps: float, args, out: Path) -> dict:
     jsonl = out / f"sweep{tag}_eps{eps:.0e}.jsonl"
     state = out / f"state{tag}_eps{eps:.0e}.json"
     rows: list[dict] = []
+    prev: tuple[float, np.ndarray] | None = None      # the secant predictor's previous point
+    since_adapt = 0
     if args.resume and state.is_file() and jsonl.is_file():
         st = json.loads(state.read_text())
-        rows = [json.loads(x) for x in jsonl.read_text().splitlines() if x.strip()]
+        rows = read_rows(jsonl, repair=True)
+        if "lines" in st and len(rows) > st["lines"]:    # lines of a step not finished: redone
+            rows = rows[:st["lines"]]
+            jsonl.write_text("".join(json.dumps(r) + "\n" for r in rows))
         value, h = float(st.get("value", st.get("I"))), st["step"]
         shoot = RegularizedShooting(path.at(value), np.array(st["fractions"]))
         z = np.array(st["z"])
+        if st.get("prev_z") is not None:
+            prev = (float(st["prev_value"]), np.array(st["prev_z"]))
+        since_adapt = int(st.get("since_adapt", 0))
         say(f"resuming at {sym} = {value:.6g} ({len(rows)} lines)")
     else:
         jsonl.write_text("")
@@ -271,14 +296,17 @@ def sweep(model, eps: float, args, out: Path) -> dict:
         say(line(row))
 
     def save_state() -> None:
+        """Everything the loop needs to go on exactly as if not interrupted (written atomically
+        after each accepted step, with the number of JSON lines written so far)."""
         tmp = state.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"param": sym, "value": value, "step": h,
-                                   "fractions": list(shoot.fractions), "z": list(map(float, z))}))
+        tmp.write_text(json.dumps({
+            "param": sym, "value": value, "step": h, "fractions": list(shoot.fractions),
+            "z": list(map(float, z)), "since_adapt": since_adapt, "lines": len(rows),
+            "prev_value": None if prev is None else float(prev[0]),
+            "prev_z": None if prev is None else list(map(float, prev[1]))}))
         tmp.replace(state)
 
     save_state()
-    prev: tuple[float, np.ndarray] | None = None
-    since_adapt = 0
     last_row = next((r for r in reversed(rows) if r["converged"] and r["phase"] == "sweep"), rows[-1])
     while sign * (v_last - value) > 1e-12 and h >= args.min_step:
         target = value + sign * min(h, sign * (v_last - value))
@@ -317,8 +345,7 @@ def sweep(model, eps: float, args, out: Path) -> dict:
         h = min(h * 1.5, args.step) if rep.iterations <= 4 else h
         save_state()
     say(f"sweep ended at {sym} = {value:.6g} (step {h:.3g})")
-    return summarize_eps(eps, [json.loads(x) for x in jsonl.read_text().splitlines() if x.strip()],
-                         args.branch)
+    return summarize_eps(eps, read_rows(jsonl), args.branch)
 
 
 def bisect(path: Path1D, v_lo, z_lo, sh_lo, v_hi, flag: int, has_lo: bool, args, jsonl,
@@ -397,7 +424,8 @@ def edge(rows: list[dict], toward: float, count: str, length: str
          ) -> tuple[list[float | None], float | None]:
     """The last member with ``count`` > 0 walking toward the bang-bang end (direction ``toward``)
     and the nearest member beyond it without; and where ``length`` extrapolates linearly to zero
-    from the last three members with ``count`` > 0 (None without a decreasing trend)."""
+    from the last three members with ``count`` > 0 (None without a decreasing trend or when no
+    member beyond the edge exists)."""
     walk = sorted((r for r in rows if count in r), key=lambda r: toward * value_of(r))
     inner = [r for r in walk if r[count] > 0]
     if not inner:
@@ -406,7 +434,7 @@ def edge(rows: list[dict], toward: float, count: str, length: str
     beyond = [value_of(r) for r in walk if r[count] == 0 and toward * value_of(r) > toward * lo]
     hi = beyond[0] if beyond else None
     zero = None
-    if len(inner) >= 2:
+    if len(inner) >= 2 and hi is not None:          # only where the run went past the edge
         x = np.array([value_of(r) for r in inner[-3:]])
         y = np.array([r[length] for r in inner[-3:]])
         c = np.polyfit(x, y, 1)
@@ -425,8 +453,7 @@ def load_runs(out: Path) -> dict[tuple[str, float], list[dict]]:
     runs = {}
     for f in sorted(out.glob("sweep*_eps*.jsonl")):
         branch = "bangbang" if f.name.startswith("sweep_bb") else "singular"
-        rows = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
-        rows = {round(value_of(r), 9): r for r in rows if r["converged"]}
+        rows = {round(value_of(r), 9): r for r in read_rows(f) if r["converged"]}
         if rows:
             runs[(branch, float(next(iter(rows.values()))["eps"]))] = [rows[k] for k in sorted(rows)]
     return runs
@@ -683,7 +710,7 @@ def main(argv=None) -> int:
         (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
     if args.report_only:         # per-run summaries recomputed from the files (new keys too)
         for f in sorted(out.glob("sweep*_eps*.jsonl")):
-            rows = [json.loads(x) for x in f.read_text().splitlines() if x.strip()]
+            rows = read_rows(f)
             if rows:
                 branch = "bangbang" if f.name.startswith("sweep_bb") else "singular"
                 entry = summarize_eps(float(rows[0]["eps"]), rows, branch)

@@ -116,3 +116,50 @@ def test_the_last_singular_arcs_in_the_u3_bound_homotopy():
     assert max(m["max_abs_using_core"]) < 0.02
     tf, m = found[0.145]
     assert m["singular_pieces_count"] == 0 and m["interior_count"] > 0
+
+
+def _run(out: Path, *extra: str, stdout=None):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, str(_SCRIPT), "--param", "u3_bound", "--eps", "1e-2", "--to", "0.7",
+           "--step", "0.02", "--npoints", "1001", "--bisect", "2", "--no-figure", "--out", str(out),
+           *extra]
+    return subprocess.Popen(cmd, stdout=stdout or subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            text=True)
+
+
+def test_a_killed_sweep_resumes_to_the_same_lines(tmp_path):
+    """SIGKILL a sweep (eps = 1e-2, b3 from 1 toward 0.7) after a few lines, tear its last line,
+    then --resume: the file ends with exactly the lines of an uninterrupted run (values and t_f),
+    nothing lost or repeated."""
+    import time
+
+    full = tmp_path / "full"
+    assert _run(full).wait(timeout=600) == 0
+    want = sweep.read_rows(full / "sweep_eps1e-02.jsonl")
+    assert len(want) >= 10 and abs(sweep.value_of(want[-1]) - 0.7) < 1e-12
+
+    cut = tmp_path / "cut"
+    proc = _run(cut)
+    lines = cut / "sweep_eps1e-02.jsonl"
+    t0 = time.time()
+    while time.time() - t0 < 300:
+        if lines.is_file() and len(sweep.read_rows(lines)) >= 4:
+            break
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    got = sweep.read_rows(lines)
+    assert 4 <= len(got) < len(want), "the run was not interrupted midway"
+    with open(lines, "a") as fh:
+        fh.write('{"schema": "pmp_shoot.regularized_sw')          # a torn last line
+    import subprocess
+
+    resumed = _run(cut, "--resume", stdout=subprocess.PIPE)
+    said, _ = resumed.communicate(timeout=600)
+    assert resumed.returncode == 0
+    assert "resuming at b3 = " in said and "lines)" in said     # went on, did not start over
+    got = sweep.read_rows(lines)
+    assert [r["value"] for r in got] == [r["value"] for r in want]
+    assert max(abs(a["tf"] - b["tf"]) for a, b in zip(got, want)) < 1e-9
