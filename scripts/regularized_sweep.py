@@ -58,7 +58,6 @@ import numpy as np
 from pmp_shoot.guess import shipped
 from pmp_shoot.models import get_model
 from pmp_shoot.regularization import (
-    RegularizedFlow,
     RegularizedShooting,
     adapted_fractions,
     continue_eps,
@@ -67,8 +66,21 @@ from pmp_shoot.regularization import (
     sparse_newton,
     start_from,
 )
+from pmp_shoot.regularized_homotopy import (
+    SCHEMA,
+    HomotopyOptions,
+    RegularizedPath,
+    edge,
+    follow,
+    measure_member,
+    member_json,
+    read_rows,
+    runs_below,
+    summarize,
+    value_of,
+)
 
-SCHEMA = "pmp_shoot.regularized_sweep/1"
+__all__ = ["edge", "measure_member", "runs_below", "value_of"]   # used by the tests
 
 # The two homotopies of the paper: the model parameter, its bang-singular and bang-bang ends (the
 # singular member at I = 0.12, b3 = 1 is the start of both singular branches), the shipped
@@ -89,121 +101,21 @@ PATHS = {
 BASE = {"I": 0.12, "b3": 1.0}        # the bang-singular member's parameters
 
 
-def read_rows(path: Path, repair: bool = False) -> list[dict]:
-    """The JSON lines of a sweep file; a last line cut by an interrupted run is skipped (and, with
-    ``repair``, removed from the file so that appending starts on a clean line)."""
-    text = path.read_text() if path.is_file() else ""
-    rows, good = [], 0
-    for line in text.splitlines(keepends=True):
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-        good += len(line)
-    if repair and good != len(text):
-        kept = text[:good]
-        path.write_text(kept if kept.endswith("\n") or not kept else kept + "\n")
-    return [r for r in rows if r]
-
-
-def value_of(row: dict) -> float:
-    """The continuation parameter of a JSON line (lines from before --param existed: their I)."""
-    return float(row["value"] if "value" in row else row["I"])
-
-
-def runs_below(t: np.ndarray, a: np.ndarray, level: float, min_length: float) -> list[list[float]]:
-    """Maximal intervals where a < level (from samples), longer than ``min_length``."""
-    inside = a < level
-    out = []
-    k, n = 0, len(t)
-    while k < n:
-        if inside[k]:
-            j = k
-            while j + 1 < n and inside[j + 1]:
-                j += 1
-            t0, t1 = float(t[k]), float(t[j])
-            if t1 - t0 >= min_length:
-                out.append([t0, t1])
-            k = j + 1
-        else:
-            k += 1
-    return out
-
-
-def measure_member(shoot: RegularizedShooting, z: np.ndarray, args) -> dict:
-    """t_f, H drift and the interior intervals of u3 on a uniform sampling of the member."""
-    fl = shoot.flow
-    i = fl.control
-    lam0, tf, _ = shoot.unpack(z)
-    t = np.linspace(0.0, tf, args.npoints)
-    Y = shoot.states_at(z, t)
-    U = np.array([fl.controls(y) for y in Y])
-    H = np.array([fl.hamiltonian(y) for y in Y])
-    b = float(fl.flow.hi[i])
-    a = np.abs(U[:, i]) / b
-    deep = runs_below(t, a, args.depth, args.min_length)
-    half = runs_below(t, a, 0.5, args.min_length)
-    mins = [float(a[(t >= r[0]) & (t <= r[1])].min()) for r in deep]
-    # u3 against the singular feedback u3_sing(y) on the central half of each interval, relative to
-    # the bound: ~0 on a regularized singular arc, O(1) on a slow (smeared) switch of a bang-bang u3
-    agree, peak = [], []
-    for r0, r1 in deep:
-        q = (t >= r0 + 0.25 * (r1 - r0)) & (t <= r1 - 0.25 * (r1 - r0))
-        us = np.array([fl.sing.control(Y[k], U[k]) for k in np.flatnonzero(q)])
-        d = U[q, i] - us
-        agree.append(float(np.sqrt(np.mean(np.square(d))) / b) if len(d) else float("nan"))
-        peak.append(float(np.max(np.abs(us))) if len(us) else float("nan"))
-    sing = [r for r, g in zip(deep, agree) if g < args.agree]
-    # pointwise: the pieces where u3 is interior AND follows u3_sing to --agree * b3, longer than
-    # min-length (a regularized singular arc; the brief crossings of u3_sing inside a regularized
-    # chattering region are far shorter)
-    us_all = np.array([fl.sing.control(Y[k], U[k]) for k in range(len(t))])
-    off = np.where(a < args.depth, np.abs(U[:, i] - us_all) / b, np.inf)
-    pieces = runs_below(t, off, args.agree, args.min_length)
-    return {"tf": float(tf), "costate0": [float(v) for v in lam0],
-            "hamiltonian_drift": float(np.nanmax(np.abs(H - 1.0))),
-            "interior": deep, "interior_count": len(deep),
-            "interior_length": float(sum(r[1] - r[0] for r in deep)),
-            "longest_interior": float(max([r[1] - r[0] for r in deep], default=0.0)),
-            "interior_05_count": len(half),
-            "interior_05_length": float(sum(r[1] - r[0] for r in half)),
-            "min_abs_u3_interior": mins, "u3_minus_using_rms": agree, "max_abs_using_core": peak,
-            "singular": sing, "singular_count": len(sing),
-            "singular_length": float(sum(r[1] - r[0] for r in sing)),
-            "singular_pieces": pieces, "singular_pieces_count": len(pieces),
-            "singular_pieces_length": float(sum(r[1] - r[0] for r in pieces)),
-            "longest_singular_piece": float(max([r[1] - r[0] for r in pieces], default=0.0))}
-
-
-class Path1D:
-    """One homotopy: the regularized flow at eps, moved along the parameter ``symbol``."""
+class Path1D(RegularizedPath):
+    """One of the paper's homotopies (`PATHS`) at ``eps``, from the bang-singular parameters."""
 
     def __init__(self, model, param: str, eps: float) -> None:
-        self.param = param
         self.spec = PATHS[param]
         self.symbol = self.spec["symbol"]
-        self.eps = eps
-        self.flow = RegularizedFlow(model, "u3", {**BASE, "eps": eps})
-
-    def at(self, value: float) -> RegularizedFlow:
-        return self.flow.with_parameters({self.symbol: float(value)})
-
-    def solve(self, value: float, fractions: np.ndarray, z: np.ndarray, tol: float):
-        sh = RegularizedShooting(self.at(value), np.asarray(fractions, float))
-        return sh, sparse_newton(sh, z, tol=tol)
+        super().__init__(RegularizedPath.build(model, "u3", self.symbol, {**BASE, "eps": eps}).flow,
+                         self.symbol)
 
 
-def readapt(shoot: RegularizedShooting, z: np.ndarray, eps: float):
-    fr = adapted_fractions(shoot, z, shoot.nodes, eps=eps)
-    return shoot.refined(z, fr)
-
-
-def _member_json(sh: RegularizedShooting, z: np.ndarray, eps: float, parameters: dict) -> str:
-    lam0, tf, ys = sh.unpack(z)
-    return json.dumps({"eps": eps, "tf": float(tf), "costate0": [float(v) for v in lam0],
-                       "node_fractions": [float(v) for v in sh.fractions],
-                       "node_values": [[float(x) for x in v] for v in ys[1:]],
-                       "parameters": {**parameters, "eps": eps}}) + "\n"
+def options(args) -> HomotopyOptions:
+    return HomotopyOptions(step=args.step, min_step=args.min_step, tol=args.tol, depth=args.depth,
+                           min_length=args.min_length, agree=args.agree, npoints=args.npoints,
+                           adapt_every=args.adapt_every, bisect=args.bisect,
+                           profiles=tuple(args.profiles))
 
 
 def start_member(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.ndarray]:
@@ -221,7 +133,7 @@ def start_member(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.
     last = steps[-1]
     if not last.report.converged:
         raise RuntimeError(f"eps continuation at I = 0.12 stopped at eps = {last.eps:.3g}")
-    f.write_text(_member_json(last.shoot, last.z, eps, dict(BASE)))
+    f.write_text(member_json(last.shoot, last.z, eps, dict(BASE)))
     return last.shoot, last.z
 
 
@@ -243,14 +155,8 @@ def start_bangbang(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, n
     if not rep.converged:
         raise RuntimeError(f"the regularized member next to the bang-bang extremal of "
                            f"{spec['bangbang_file']} did not converge")
-    f.write_text(_member_json(sh, rep.z, eps, {**BASE, path.symbol: spec["bangbang_end"]}))
+    f.write_text(member_json(sh, rep.z, eps, {**BASE, path.symbol: spec["bangbang_end"]}))
     return sh, rep.z
-
-
-def _flags(row: dict) -> tuple[bool, bool, bool]:
-    """Interior intervals, singular intervals (rms test), singular pieces (pointwise test)."""
-    return (row["interior_count"] > 0, row.get("singular_count", 0) > 0,
-            row.get("singular_pieces_count", 0) > 0)
 
 
 def sweep(model, eps: float, args, out: Path) -> dict:
@@ -260,187 +166,26 @@ def sweep(model, eps: float, args, out: Path) -> dict:
         print(f"[eps {eps:.0e} {time.perf_counter() - t_start:7.1f} s] {s}", flush=True)
 
     path = Path1D(model, args.param, eps)
-    spec, sym = path.spec, path.symbol
+    spec = path.spec
     bb = args.branch == "bangbang"
     tag = "_bb" if bb else ""
     v_first = spec["bangbang_end"] if bb else spec["singular_end"]
     v_last = args.to if args.to is not None else (spec["singular_end"] if bb else spec["bangbang_end"])
-    sign = 1.0 if v_last > v_first else -1.0
     jsonl = out / f"sweep{tag}_eps{eps:.0e}.jsonl"
     state = out / f"state{tag}_eps{eps:.0e}.json"
-    rows: list[dict] = []
-    prev: tuple[float, np.ndarray] | None = None      # the secant predictor's previous point
-    since_adapt = 0
-    if args.resume and state.is_file() and jsonl.is_file():
-        st = json.loads(state.read_text())
-        rows = read_rows(jsonl, repair=True)
-        if "lines" in st and len(rows) > st["lines"]:    # lines of a step not finished: redone
-            rows = rows[:st["lines"]]
-            jsonl.write_text("".join(json.dumps(r) + "\n" for r in rows))
-        value, h = float(st.get("value", st.get("I"))), st["step"]
-        shoot = RegularizedShooting(path.at(value), np.array(st["fractions"]))
-        z = np.array(st["z"])
-        if st.get("prev_z") is not None:
-            prev = (float(st["prev_value"]), np.array(st["prev_z"]))
-        since_adapt = int(st.get("since_adapt", 0))
-        say(f"resuming at {sym} = {value:.6g} ({len(rows)} lines)")
-    else:
-        jsonl.write_text("")
-        shoot, z = (start_bangbang if bb else start_member)(path, out, say)
-        shoot = RegularizedShooting(path.at(v_first), shoot.fractions)
-        value, h = v_first, args.step
-        rep = sparse_newton(shoot, z, tol=args.tol)
-        z = rep.z
-        row = record(path, shoot, z, rep, v_first, "sweep", args, jsonl)
-        rows.append(row)
-        say(line(row))
-
-    def save_state() -> None:
-        """Everything the loop needs to go on exactly as if not interrupted (written atomically
-        after each accepted step, with the number of JSON lines written so far)."""
-        tmp = state.with_suffix(".tmp")
-        tmp.write_text(json.dumps({
-            "param": sym, "value": value, "step": h, "fractions": list(shoot.fractions),
-            "z": list(map(float, z)), "since_adapt": since_adapt, "lines": len(rows),
-            "prev_value": None if prev is None else float(prev[0]),
-            "prev_z": None if prev is None else list(map(float, prev[1]))}))
-        tmp.replace(state)
-
-    save_state()
-    last_row = next((r for r in reversed(rows) if r["converged"] and r["phase"] == "sweep"), rows[-1])
-    while sign * (v_last - value) > 1e-12 and h >= args.min_step:
-        target = value + sign * min(h, sign * (v_last - value))
-        # land exactly on the requested profile values (members kept whole for the figure)
-        ahead = [v for v in args.profiles if 1e-12 < sign * (v - value) < sign * (target - value)]
-        if ahead:
-            target = min(ahead, key=lambda v: sign * v)
-        zp = z
-        if prev is not None and prev[0] != value:
-            zp = z + (target - value) / (value - prev[0]) * (z - prev[1])
-        t0 = time.perf_counter()
-        sh, rep = path.solve(target, shoot.fractions, zp, args.tol)
-        if not rep.converged:
-            sh_a, z_a = readapt(shoot, z, eps)
-            sh, rep = path.solve(target, sh_a.fractions, z_a, args.tol)
-            if rep.converged:
-                shoot = sh_a
-        if not rep.converged:
-            say(f"{sym} = {target:.6g}: {rep.reason}; halving the step to {h / 2:.3g}")
-            h /= 2
-            prev = None
-            continue
-        row = record(path, sh, rep.z, rep, target, "sweep", args, jsonl, time.perf_counter() - t0)
-        rows.append(row)
-        say(line(row))
-        # bracket each change: interior (or singular) intervals at one of `value`, `target` only
-        for k in (0, 1, 2):
-            if _flags(last_row)[k] != _flags(row)[k]:
-                rows += bisect(path, value, z, shoot, target, k, _flags(last_row)[k], args, jsonl, say)
-        prev = (value, z) if np.array_equal(sh.fractions, shoot.fractions) else None
-        value, z, shoot, last_row = target, rep.z, sh, row
-        since_adapt += 1
-        if since_adapt >= args.adapt_every:
-            shoot, z = readapt(shoot, z, eps)
-            prev, since_adapt = None, 0
-        h = min(h * 1.5, args.step) if rep.iterations <= 4 else h
-        save_state()
-    say(f"sweep ended at {sym} = {value:.6g} (step {h:.3g})")
-    return summarize_eps(eps, read_rows(jsonl), args.branch)
-
-
-def bisect(path: Path1D, v_lo, z_lo, sh_lo, v_hi, flag: int, has_lo: bool, args, jsonl,
-           say) -> list[dict]:
-    """Bisect between v_lo (solved: z_lo, sh_lo; interior (flag 0), singular (flag 1) intervals
-    or singular pieces (flag 2) there iff ``has_lo``) and v_hi (the opposite), each midpoint
-    solved from the nearer solved v_lo side."""
-    rows = []
-    for _ in range(args.bisect):
-        mid = 0.5 * (v_lo + v_hi)
-        t0 = time.perf_counter()
-        sh, rep = path.solve(mid, sh_lo.fractions, z_lo, args.tol)
-        if not rep.converged:
-            say(f"bisection {path.symbol} = {mid:.6g}: {rep.reason}")
-            break
-        row = record(path, sh, rep.z, rep, mid, "bisection", args, jsonl, time.perf_counter() - t0)
-        rows.append(row)
-        say(line(row))
-        if _flags(row)[flag] == has_lo:
-            v_lo, z_lo, sh_lo = mid, rep.z, sh
-        else:
-            v_hi = mid
-    return rows
-
-
-def record(path: Path1D, shoot, z, rep, value, phase, args, jsonl, seconds=None) -> dict:
-    row = {"schema": SCHEMA, "param": path.symbol, "value": float(value), path.symbol: float(value),
-           "eps": path.eps, "phase": phase,
-           "converged": bool(rep.converged), "reason": rep.reason,
-           "residual_norm": float(rep.residual_norm), "nodes": shoot.nodes,
-           "iterations": int(rep.iterations)}
-    row.update(measure_member(shoot, z, args))
-    row["seconds"] = float(rep.seconds if seconds is None else seconds)
-    if phase == "sweep" and any(abs(value - v) < 1e-12 for v in args.profiles):
-        tag = "_bb" if args.branch == "bangbang" else ""
-        member = jsonl.parent / f"member{tag}_eps{path.eps:.0e}_{path.symbol}{value:g}.json"
-        member.write_text(_member_json(shoot, z, path.eps, {**BASE, path.symbol: float(value)}))
-    with open(jsonl, "a") as fh:
-        fh.write(json.dumps(row) + "\n")
-    return row
-
-
-def line(r: dict) -> str:
-    sym = r.get("param", "I")
-    return (f"{sym} = {value_of(r):.6f} ({r['phase']}): t_f = {r['tf']:.10f}, "
-            f"|S| = {r['residual_norm']:.1e}, "
-            f"max|H-1| = {r['hamiltonian_drift']:.1e}, interior u3 arcs {r['interior_count']} "
-            f"(length {r['interior_length']:.4f}, longest {r['longest_interior']:.4f}), singular "
-            f"{r.get('singular_count', '-')} (length {r.get('singular_length', float('nan')):.4f}), "
-            f"singular pieces {r.get('singular_pieces_count', '-')} "
-            f"(length {r.get('singular_pieces_length', float('nan')):.4f}), "
-            f"{r['seconds']:.1f} s")
+    resume = bool(args.resume and state.is_file() and jsonl.is_file())
+    start = None if resume else (start_bangbang if bb else start_member)(path, out, say)
+    rows = follow(path, start, v_first, v_last, jsonl, state, opts=options(args), resume=resume,
+                  say=say, member_dir=out, member_tag=tag, fixed=BASE)
+    return summarize_eps(eps, rows, args.branch)
 
 
 def summarize_eps(eps: float, rows: list[dict], branch: str = "singular") -> dict:
-    """Per run: the brackets of the last member with interior intervals and of the last with
-    singular pieces (walking toward the bang-bang end), all brackets of interior changes, and the
-    longest interior interval and the singular pieces' length extrapolated to zero (`edge`)."""
-    ok = sorted((r for r in rows if r["converged"]), key=value_of)
-    changes = [[value_of(a), value_of(b)] for a, b in zip(ok, ok[1:])
-               if (a["interior_count"] > 0) != (b["interior_count"] > 0)]
-    param = ok[0].get("param", "I") if ok else "I"
+    """Per run (`regularized_homotopy.summarize`, walking toward the bang-bang end)."""
+    param = rows[0].get("param", "I") if rows else "I"
     spec = PATHS[_param_name(param)]
     toward = 1.0 if spec["bangbang_end"] > spec["singular_end"] else -1.0
-    bracket, zero = edge(ok, toward, "interior_count", "longest_interior")
-    pieces, pieces_zero = edge(ok, toward, "singular_pieces_count", "singular_pieces_length")
-    return {"eps": eps, "branch": branch, "param": param, "bracket": bracket, "changes": changes,
-            "longest_interior_zero_linear": zero, "singular_pieces_bracket": pieces,
-            "singular_pieces_length_zero_linear": pieces_zero,
-            "members": len(ok), "range": [value_of(ok[0]), value_of(ok[-1])] if ok else None,
-            "max_residual": max((r["residual_norm"] for r in ok), default=None),
-            "max_hamiltonian_drift": max((r["hamiltonian_drift"] for r in ok), default=None)}
-
-
-def edge(rows: list[dict], toward: float, count: str, length: str
-         ) -> tuple[list[float | None], float | None]:
-    """The last member with ``count`` > 0 walking toward the bang-bang end (direction ``toward``)
-    and the nearest member beyond it without; and where ``length`` extrapolates linearly to zero
-    from the last three members with ``count`` > 0 (None without a decreasing trend or when no
-    member beyond the edge exists)."""
-    walk = sorted((r for r in rows if count in r), key=lambda r: toward * value_of(r))
-    inner = [r for r in walk if r[count] > 0]
-    if not inner:
-        return [None, None], None
-    lo = value_of(inner[-1])
-    beyond = [value_of(r) for r in walk if r[count] == 0 and toward * value_of(r) > toward * lo]
-    hi = beyond[0] if beyond else None
-    zero = None
-    if len(inner) >= 2 and hi is not None:          # only where the run went past the edge
-        x = np.array([value_of(r) for r in inner[-3:]])
-        y = np.array([r[length] for r in inner[-3:]])
-        c = np.polyfit(x, y, 1)
-        if c[0] * toward < 0:
-            zero = float(-c[1] / c[0])
-    return [lo, hi], zero
+    return {"eps": eps, "branch": branch, **summarize(rows, toward)}
 
 
 def _param_name(symbol: str) -> str:

@@ -226,3 +226,39 @@ def test_kill_and_resume_loses_and_duplicates_nothing(tmp_path):
         assert a["tf"] == pytest.approx(b["tf"], abs=1e-11)
     assert json.loads((run / "summary.json").read_text())["status"] == "completed"
     assert Path(path).read_text().endswith("\n")
+
+
+def test_cli_regularized_homotopy_in_the_u3_bound_and_its_chain(tmp_path):
+    """``continue --regularized u3``: b3 from 1 to 0.9 from the shipped I = 0.12 member (eps =
+    1e-2), then 0.9 -> 0.85 from the first run's last_member.json.  Both complete; the second
+    starts where the first ended (same t_f); u3 stays inside the shrinking bound (singular
+    pieces present all along); t_f grows as the bound shrinks."""
+    from pmp_shoot.regularized_homotopy import read_rows
+
+    first = tmp_path / "a"
+    p = _cli("--param", "u3_bound", "--from", "1", "--to", "0.9", "--steps", "4", "--regularized",
+             "u3", "--out", str(first), "--quiet")
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    rows = read_rows(first / "path.jsonl")
+    assert [round(r["value"], 12) for r in rows if r["phase"] == "sweep"] == [1.0, 0.975, 0.95, 0.925, 0.9]
+    assert all(r["converged"] and r["residual_norm"] < 2e-9 and r["hamiltonian_drift"] < 1e-9
+               for r in rows)
+    assert all(r["singular_pieces_count"] > 0 for r in rows)
+    tf = [r["tf"] for r in rows]
+    assert all(b > a for a, b in zip(tf, tf[1:]))
+    summ = json.loads((first / "summary.json").read_text())
+    assert summ["completed"] and summ["reached"] == 0.9 and summ["param"] == "b3"
+    second = tmp_path / "b"
+    p = _cli("--param", "u3_bound", "--from", "0.9", "--to", "0.85", "--steps", "2", "--regularized",
+             "u3", "--guess", str(first / "last_member.json"), "--out", str(second), "--quiet")
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    rows2 = read_rows(second / "path.jsonl")
+    assert abs(rows2[0]["tf"] - rows[-1]["tf"]) < 1e-9 and rows2[-1]["tf"] > rows[-1]["tf"]
+    # a member at another b3 than --from, and --eps without --regularized: one line, exit 2
+    for args in (["--from", "0.95", "--to", "0.9", "--regularized", "u3"],
+                 ["--from", "1", "--to", "0.9", "--eps", "1e-3"]):
+        p = _cli("--param", "u3_bound", *args, "--out", str(tmp_path / "c"))
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 2 and "Traceback" not in err and err.strip().count("\n") == 0, err

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from . import finite_float, parameter_overrides, positive_int
+from . import finite_float, parameter_overrides, positive_float, positive_int
 
 
 def add_parser(sub) -> None:
@@ -38,6 +38,16 @@ def add_parser(sub) -> None:
     p.add_argument("--predictor", choices=("tangent", "secant"), default="tangent",
                    help="predictor (default: tangent, from the exact Jacobian)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    r = p.add_argument_group("regularized homotopy (where singular arcs appear and vanish)")
+    r.add_argument("--regularized", metavar="CONTROL",
+                   help="follow regularized extremals (u_CONTROL = sat(phi/(2 eps)), the other "
+                        "controls bang) instead of bang-bang ones; --guess is then a regularized "
+                        "member file (default: the shipped I = 0.12 member, eps = 1e-2)")
+    r.add_argument("--eps", type=positive_float, default=None, metavar="E",
+                   help="the regularization (default: the member's); a smaller one is reached "
+                        "by an eps continuation at the start first")
+    r.add_argument("--profiles", type=finite_float, nargs="+", default=[], metavar="V",
+                   help="parameter values at which the whole member is kept in DIR")
     p.set_defaults(run=run)
 
 
@@ -64,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a directory")
+    if args.regularized:
+        return run_regularized(args, model, name, overrides, out)
+    if args.eps is not None or args.profiles:
+        raise InputError("--eps and --profiles need --regularized CONTROL")
     if args.guess:
         guess = load_guess(args.guess, model.n)
     elif model.name == "underwater_vehicle":
@@ -112,3 +126,156 @@ def run(args: argparse.Namespace) -> int:
                         title=f"{model.name}: homotopy in {name}", changes=changes)
         print(f"figure: {png}")
     return EXIT_OK if res.completed else EXIT_NOT_CONVERGED
+
+
+def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict, out: Path) -> int:
+    """``--regularized CONTROL``: `pmp_shoot.regularized_homotopy.follow` from a member file.
+
+    DIR gets path.jsonl (one row per member, keys in `pmp_shoot.regularized_homotopy`), state.json
+    (for --resume), run.json, summary.json, last_member.json (a member file: the next run's
+    --guess) and, with --plot, homotopy.png."""
+    import json
+    import sys
+    import time
+
+    import numpy as np
+
+    from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
+    from ..guess import shipped
+    from ..regularization import (
+        RegularizedShooting,
+        continue_eps,
+        default_nodes,
+        eps_sequence,
+        start_from,
+    )
+    from ..regularized_homotopy import (
+        HomotopyOptions,
+        RegularizedPath,
+        follow,
+        member_json,
+        read_member,
+        summarize,
+    )
+
+    if args.predictor != "tangent" or args.nodes != 5:
+        raise InputError("--predictor and --nodes are for bang-bang continuation; the regularized "
+                         "homotopy uses a secant predictor and the member's nodes")
+    if args.regularized not in model.controls:
+        raise InputError(f"model {model.name} has no control '{args.regularized}' "
+                         f"(controls: {', '.join(model.controls)})")
+    if args.guess:
+        member = read_member(args.guess, model.n)
+    elif model.name == "underwater_vehicle":
+        member = read_member(shipped("underwater_I012_regularized.json"), model.n)
+    else:
+        raise InputError(f"model {model.name} has no shipped regularized member: give --guess FILE")
+    params = {model.canonical(k): float(v) for k, v in member["parameters"].items() if k != "eps"}
+    params = model.parameter_values(params)
+    for k, v in overrides.items():
+        if abs(params[k] - v) > 1e-12 * max(1.0, abs(v)):
+            raise InputError(f"the start member is at {k} = {params[k]:g}, not {v:g}: a regularized "
+                             "run starts at the member's parameters")
+    if abs(params[name] - args.start) > 1e-12 * max(1.0, abs(args.start)):
+        raise InputError(f"the start member is at {name} = {params[name]:g}: use --from "
+                         f"{params[name]:g} (or a member at {args.start:g} as --guess)")
+    model.parameter_values({**params, name: args.target})          # validates the target
+    eps = member["eps"] if args.eps is None else args.eps
+    if eps > member["eps"] * (1 + 1e-12):
+        raise InputError(f"--eps {eps:g} is larger than the member's {member['eps']:g}")
+    out.mkdir(parents=True, exist_ok=True)
+    run_file = out / "run.json"
+    run = {"mode": "regularized", "model": model.name, "control": args.regularized, "param": name,
+           "from": args.start, "to": args.target, "eps": eps, "steps": args.steps,
+           "fixed": {k: v for k, v in params.items() if k != name}}
+    resume = args.resume and (out / "state.json").is_file()
+    if resume:
+        old = json.loads(run_file.read_text()) if run_file.is_file() else None
+        if old != json.loads(json.dumps(run)):
+            raise InputError(f"--resume: {out} holds another run ({run_file}); use another --out")
+    run_file.write_text(json.dumps(run, indent=1) + "\n")
+    t0 = time.perf_counter()
+
+    def say(text: str) -> None:
+        if not args.quiet:
+            print(f"[{time.perf_counter() - t0:7.1f} s] {text}", file=sys.stderr, flush=True)
+
+    path = RegularizedPath.build(model, args.regularized, name, {**params, "eps": member["eps"]})
+    start = None
+    if not resume:
+        sh, z = start_from(path.flow, member)
+        if eps < member["eps"] * (1 - 1e-12):
+            seq = [e for e in eps_sequence(member["eps"], eps) if e >= eps * (1 - 1e-9)]
+            if abs(seq[-1] / eps - 1) > 1e-9:
+                seq.append(eps)
+            steps = continue_eps(path.flow, z, sh.fractions, seq, nodes_for=default_nodes,
+                                 measure_every=False, log=say)
+            last = steps[-1]
+            if not last.report.converged:
+                print(f"not converged: the eps continuation at the start stopped at eps = "
+                      f"{last.eps:.3g}: {last.report.reason}")
+                return EXIT_NOT_CONVERGED
+            sh, z = last.shoot, last.z
+        start = (sh, z)
+    path = RegularizedPath(path.flow.with_eps(eps), name)
+    span = abs(args.target - args.start)
+    opts = HomotopyOptions(step=span / args.steps, min_step=min(1e-4, span / args.steps / 100),
+                           profiles=tuple(args.profiles))
+    try:
+        rows = follow(path, start, args.start, args.target, out / "path.jsonl", out / "state.json",
+                      opts=opts, resume=resume, say=say, member_dir=out,
+                      fixed={k: v for k, v in params.items() if k != name})
+    except RuntimeError as exc:
+        print(f"not converged: {exc}")
+        return EXIT_NOT_CONVERGED
+    st = json.loads((out / "state.json").read_text())
+    last_value = float(st["value"])
+    sh_last = RegularizedShooting(path.at(last_value), np.array(st["fractions"]))
+    (out / "last_member.json").write_text(member_json(sh_last, np.array(st["z"]), eps,
+                                                      {**params, name: last_value}))
+    toward = 1.0 if args.target > args.start else -1.0
+    summ = {"schema": "pmp_shoot.regularized_continue/1", **run, "reached": last_value,
+            "completed": abs(last_value - args.target) <= 1e-12 * max(1.0, abs(args.target)),
+            **summarize(rows, toward), "seconds": time.perf_counter() - t0}
+    (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+    print(f"{len(rows)} members in {out / 'path.jsonl'}; {name} {args.start:g} -> {last_value:.6g}, "
+          f"t_f {rows[0]['tf']:.10f} -> {rows[-1]['tf']:.10f}")
+    print(f"last member with interior {args.regularized} intervals / beyond: {summ['bracket']}; "
+          f"with singular pieces / beyond: {summ['singular_pieces_bracket']}")
+    if args.plot:
+        png = plot_regularized(rows, out / "homotopy.png", name, args.regularized, eps)
+        print(f"figure: {png}")
+    if not summ["completed"]:
+        print(f"not completed: the step fell below {opts.min_step:g} at {name} = {last_value:.6g}")
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def plot_regularized(rows: list[dict], png: Path, name: str, control: str, eps: float) -> Path:
+    """t_f, the interior length and the singular pieces' length against the parameter."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..regularized_homotopy import value_of
+
+    ok = sorted((r for r in rows if r["converged"]), key=value_of)
+    x = [value_of(r) for r in ok]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    ax[0].plot(x, [r["tf"] for r in ok], ".-", ms=3)
+    ax[0].set_ylabel("t_f")
+    ax[1].plot(x, [r["interior_length"] for r in ok], ".-", ms=3,
+               label=f"|{control}| < 0.9 b (interior)")
+    ax[1].plot(x, [r["singular_pieces_length"] for r in ok], ".-", ms=3,
+               label=f"{control} = {control}_sing (singular pieces)")
+    ax[1].set_ylabel("total length")
+    ax[1].legend(fontsize=8)
+    for a in ax:
+        a.set_xlabel(name)
+        a.grid(alpha=0.3)
+    fig.suptitle(f"regularized homotopy in {name} (eps = {eps:.1e})")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return png
