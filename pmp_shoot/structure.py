@@ -67,6 +67,8 @@ class ControlArc:
     interruptions: int = 0           # short bang runs inside a singular arc (merged into it)
     t0_source: str = "grid"          # "grid", "switching function" or "boundary"
     t1_source: str = "grid"
+    feedback_rms: float | None = None  # singular arcs, when the singular feedback was given:
+    #                                    rms |u - u_sing| / half-width on the central half
 
     @property
     def duration(self) -> float:
@@ -74,8 +76,9 @@ class ControlArc:
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        if d["value"] is None:
-            d.pop("value")
+        for key in ("value", "feedback_rms"):
+            if d[key] is None:
+                d.pop(key)
         return d
 
 
@@ -89,6 +92,7 @@ class ControlStructure:
     junction_times: list[float] = field(default_factory=list)
     shallow_runs: list[tuple[float, float]] = field(default_factory=list)   # not singular: too
     #                                     close to a bound (see the module docstring), [t0, t1]
+    feedback_tol: float | None = None   # the feedback test's tolerance (None: not tested)
 
     @property
     def bang_bang(self) -> bool:
@@ -97,6 +101,17 @@ class ControlStructure:
     @property
     def singular_arcs(self) -> list[ControlArc]:
         return [a for a in self.arcs if a.kind == "singular"]
+
+    @property
+    def verified_singular_arcs(self) -> list[ControlArc]:
+        """The singular arcs on which u follows the singular feedback u_sing(w, lambda) of the
+        transcription's own states and costate estimates (rms / half-width <= ``feedback_tol``
+        on the central half); empty when the feedback was not given.  A discretized fast
+        switching is deep and long enough to pass the depth test but fails this one."""
+        if self.feedback_tol is None:
+            return []
+        return [a for a in self.singular_arcs
+                if a.feedback_rms is not None and a.feedback_rms <= self.feedback_tol]
 
     @property
     def sequence(self) -> str:
@@ -161,6 +176,10 @@ class Structure:
                 extra = ""
                 if a.kind == "singular":
                     extra = "  u = 0" if a.zero else f"  mean u = {a.value:+.4f}"
+                    if a.feedback_rms is not None:
+                        ok = a.feedback_rms <= (c.feedback_tol or 0.0)
+                        extra += (f"  rms|u - u_sing| = {a.feedback_rms:.3f} half-widths"
+                                  f" ({'singular' if ok else 'NOT the singular feedback'})")
                 lines.append(f"      {a.kind:<9} [{a.t0:11.6f}, {a.t1:11.6f}]  "
                              f"length {a.duration:9.6f}{extra}")
         return "\n".join(lines)
@@ -201,7 +220,9 @@ def _sigma_zero(t_mid: np.ndarray, sigma: np.ndarray, ta: float, tb: float, sign
 
 def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np.ndarray | None,
                    *, name: str = "u", bound_tol: float = 1e-3, min_singular: float | None = None,
-                   refine: bool = True, singular_depth: float = 0.1) -> ControlStructure:
+                   refine: bool = True, singular_depth: float = 0.1,
+                   feedback: np.ndarray | None = None, feedback_tol: float = 0.1
+                   ) -> ControlStructure:
     """Arcs of one control from its grid values ``u`` (N,) on the grid ``t`` (N+1,).
 
     Args:
@@ -214,6 +235,10 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
             count as that bound (see the module docstring).  0 restores the length-only test.
         sigma: the switching-function estimate on the cells (N,), or None.
         refine: move switching times to the zero of the interpolated sigma in their window.
+        feedback: the singular feedback u_sing(w, lambda) at the same points as ``u`` (N,), or
+            None; each singular arc then gets ``feedback_rms``, the rms of (u - u_sing) in
+            half-widths on its central half, and the arcs within ``feedback_tol`` are listed by
+            `ControlStructure.verified_singular_arcs`.
     """
     t = np.asarray(t, float)
     u = np.asarray(u, float)
@@ -329,18 +354,26 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
             arc.value = float(np.sum(u[a:b] * h[a:b]) / np.sum(h[a:b]))
             arc.zero = bool(np.max(np.abs(u[a:b])) <= bound_tol * width)
             arc.interruptions = int(it.get("interruptions", 0))
+            if feedback is not None:
+                q = slice(a + (b - a) // 4, b - (b - a) // 4)
+                d = (u[q] - np.asarray(feedback, float)[q]) / (0.5 * width)
+                arc.feedback_rms = float(np.sqrt(np.mean(d * d))) if d.size else None
         arcs.append(arc)
     arcs[0].t0, arcs[0].t0_source = 0.0, "boundary"
     arcs[-1].t1, arcs[-1].t1_source = tf, "boundary"
-    return ControlStructure(name, arcs, sorted(switches), sorted(junctions), shallow)
+    return ControlStructure(name, arcs, sorted(switches), sorted(junctions), shallow,
+                            None if feedback is None else float(feedback_tol))
 
 
 def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
                      min_singular: float | None = None, refine: bool = True,
-                     singular_depth: float = 0.1) -> Structure:
+                     singular_depth: float = 0.1, feedback: dict[str, np.ndarray] | None = None,
+                     feedback_tol: float = 0.1) -> Structure:
     """The arcs of every control of a transcription (see `detect_control`, whose singular-arc
     test needs interior values deeper than ``singular_depth`` half-widths from the bounds);
-    nodal controls on their dual cells (see the module docstring)."""
+    nodal controls on their dual cells (see the module docstring).  ``feedback``: per control
+    name, the singular feedback at the control points (`transcription_feedback`), for the test
+    of `ControlStructure.verified_singular_arcs`."""
     from .models import get_model
 
     names = get_model(tr.model).controls
@@ -350,5 +383,42 @@ def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
         sig = tr.switching[:, i] if tr.switching.size else None
         out.append(detect_control(edges, tr.controls[:, i], float(tr.lower[i]), float(tr.upper[i]),
                                   sig, name=name, bound_tol=bound_tol, min_singular=min_singular,
-                                  refine=refine, singular_depth=singular_depth))
+                                  refine=refine, singular_depth=singular_depth,
+                                  feedback=(feedback or {}).get(name), feedback_tol=feedback_tol))
     return Structure(out, float(tr.tf), int(tr.grid))
+
+
+def transcription_feedback(tr: Transcription, control: str) -> np.ndarray:
+    """u_sing(w, lambda) of ``control`` (`pmp_shoot.singular`, the model's singular arc) at the
+    transcription's control points, from its own states and costate estimates: at the grid
+    points (nodal controls) or at the cell midpoints, with states and costates averaged there
+    (cell controls).  For `detect_structure`'s ``feedback``."""
+    from .models import get_model
+    from .singular import singular_flow
+
+    model = get_model(tr.model)
+    _, sing = singular_flow(model, control, tr.parameters)
+    Y = np.hstack([np.asarray(tr.states, float), np.asarray(tr.costates, float)])
+    if tr.control_scheme != "nodal":
+        Y = 0.5 * (Y[:-1] + Y[1:])
+    U = np.asarray(tr.controls, float)
+    return np.array([sing.control(Y[k], U[k]) for k in range(len(U))])
+
+
+def detect_structure_checked(tr: Transcription, feedback_tol: float = 0.1, **kw) -> Structure:
+    """`detect_structure`, then, for every control with singular arcs whose singular arc the
+    model admits (`pmp_shoot.singular.analyze`), again with its singular feedback: the arcs carry
+    ``feedback_rms`` and `ControlStructure.verified_singular_arcs` lists those that follow it."""
+    from .singular import SingularArcError
+
+    st = detect_structure(tr, **kw)
+    feedback = {}
+    for c in st.controls:
+        if c.singular_arcs:
+            try:
+                feedback[c.name] = transcription_feedback(tr, c.name)
+            except SingularArcError:
+                continue
+    if not feedback:
+        return st
+    return detect_structure(tr, feedback=feedback, feedback_tol=feedback_tol, **kw)

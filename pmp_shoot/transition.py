@@ -37,7 +37,7 @@ import numpy as np
 
 from . import transcription as T
 from .model import ControlAffineModel
-from .structure import detect_structure
+from .structure import detect_structure_checked
 
 SCHEMA = "pmp_shoot.transition/1"
 SWEEP_FILE = "sweep.jsonl"
@@ -76,12 +76,16 @@ def classify(tr: T.Transcription, control: str = "u3", min_cells: int = 8,
     singular arcs are seen on fine grids) and ``singular_depth``; ``bang_bang`` refers to
     ``control`` only.  ``longest_interior`` is the longest interior run deeper than
     ``singular_depth`` (None if there is none), ``shallow_runs`` the number of long runs
-    rejected as singular arcs for hugging a bound.
+    rejected as singular arcs for hugging a bound.  Each singular arc carries ``feedback_rms``
+    (rms |u - u_sing| in half-widths on its central half, from the transcription's own states and
+    costates: `pmp_shoot.structure.detect_structure_checked`); ``verified_singular_arcs`` counts
+    those within 0.1 and ``bang_bang_verified`` is true when there is none (a discretized fast
+    switching passes the depth test, not this one).
     """
     from .models import get_model
 
     names = list(get_model(tr.model).controls)
-    st = detect_structure(tr, min_singular=min_cells * tr.h, singular_depth=singular_depth)
+    st = detect_structure_checked(tr, min_singular=min_cells * tr.h, singular_depth=singular_depth)
     c = st[control]
     runs = interior_runs(tr, names.index(control))
     deep = [r for r in runs if r["depth"] > singular_depth]
@@ -91,7 +95,10 @@ def classify(tr: T.Transcription, control: str = "u3", min_cells: int = 8,
         "bang_bang": bool(c.bang_bang), "totally_bang_bang": bool(st.bang_bang),
         "singular_arcs": len(c.singular_arcs),
         "singular_length": float(sum(a.duration for a in c.singular_arcs)),
-        "singular": [{"t0": a.t0, "t1": a.t1, "mean_u": a.value} for a in c.singular_arcs],
+        "singular": [{"t0": a.t0, "t1": a.t1, "mean_u": a.value, "feedback_rms": a.feedback_rms}
+                     for a in c.singular_arcs],
+        "verified_singular_arcs": len(c.verified_singular_arcs),
+        "bang_bang_verified": not c.verified_singular_arcs,
         "interior_cells": int(sum(r["cells"] for r in runs)),
         "longest_interior": longest,
         "shallow_runs": len(c.shallow_runs),

@@ -12,9 +12,10 @@ primal-dual point.  Reported per member, one JSON line each (appended as compute
 t_f of the member and of the transcription and their difference, the IPOPT status and time, the
 u3 structure found by `pmp_shoot.structure.detect_structure` (singular arcs: at least six cells,
 median distance to the nearer bound above 0.1 half-widths) -- count, intervals, mean u3 and, with
-nodal controls, rms |u3 - u3_sing(w, lambda)| / b3 on each arc's central half from the
-transcription's own states and costate estimates (small on a singular arc, O(1) on a discretized
-fast switching that the detector cannot tell from one) -- and
+nodal or cell controls, rms |u3 - u3_sing(w, lambda)| in half-widths (b3)
+on each arc's central half from the transcription's own states and costate estimates
+(`detect_structure_checked`: small on a singular arc, O(1) on a discretized fast switching that
+the depth test cannot tell from one) -- and
 lambda(0) of the transcription's multipliers against the member's costate0 (max abs difference).
 
 This is an independent method on the same question as the sweep's singular-piece test: does the
@@ -34,7 +35,7 @@ import numpy as np
 
 from pmp_shoot.models import get_model
 from pmp_shoot.regularization import RegularizedFlow, sparse_newton, start_from
-from pmp_shoot.structure import detect_structure
+from pmp_shoot.structure import detect_structure_checked
 from pmp_shoot.transcription import InitialGuess, solve_grid
 
 SCHEMA = "pmp_shoot.regularized_transcription_crosscheck/1"
@@ -61,32 +62,16 @@ def member_guess(model, member: dict, grid: int, controls: str) -> tuple[float, 
     phi = np.array([sh.flow.flow.switching(y) for y in Yu])
     guess = InitialGuess(float(tf), Y[:, :n].copy(), U, multipliers=Y[1:, n:2 * n].copy(),
                          switching=phi)
-    return float(tf), np.asarray(lam0, float), guess, sh.flow.sing
-
-
-def using_agreement(tr, sing, arcs, b: float) -> list[float]:
-    """Per detected u3-singular arc: rms |u3 - u3_sing(w, lambda)| / b on its central half, with
-    the transcription's own states and costate estimates (nodal controls: at the grid points)."""
-    out = []
-    for a in arcs:
-        lo, hi = a.t0 + 0.25 * (a.t1 - a.t0), a.t1 - 0.25 * (a.t1 - a.t0)
-        k = np.flatnonzero((tr.t >= lo) & (tr.t <= hi))
-        if tr.control_scheme != "nodal" or not len(k):
-            out.append(float("nan"))
-            continue
-        y = np.hstack([tr.states[k], tr.costates[k]])
-        d = [tr.controls[j, 2] - sing.control(y[q], tr.controls[j]) for q, j in enumerate(k)]
-        out.append(float(np.sqrt(np.mean(np.square(d))) / b))
-    return out
+    return float(tf), np.asarray(lam0, float), guess
 
 
 def crosscheck(model, path: Path, grid: int, controls: str, max_iter: int) -> dict:
     member = json.loads(path.read_text())
     params = model.parameter_values({k: v for k, v in member["parameters"].items() if k != "eps"})
     t0 = time.perf_counter()
-    tf, lam0, guess, sing = member_guess(model, member, grid, controls)
+    tf, lam0, guess = member_guess(model, member, grid, controls)
     tr = solve_grid(model, params, grid, guess, max_iter=max_iter, controls=controls)
-    st = detect_structure(tr)
+    st = detect_structure_checked(tr)
     u3 = st["u3"]
     return {"schema": SCHEMA, "member": path.name, "parameters": params,
             "eps": member["parameters"].get("eps", member.get("eps")), "grid": grid,
@@ -96,8 +81,8 @@ def crosscheck(model, path: Path, grid: int, controls: str, max_iter: int) -> di
             "u3_sequence": u3.sequence, "u3_switches": len(u3.switching_times),
             "u3_singular_count": len(u3.singular_arcs),
             "u3_singular": [[a.t0, a.t1, a.value] for a in u3.singular_arcs],
-            "u3_singular_using_rms": using_agreement(tr, sing, u3.singular_arcs,
-                                                     float(tr.upper[2])),
+            "u3_singular_using_rms": [a.feedback_rms for a in u3.singular_arcs],
+            "u3_verified_singular_count": len(u3.verified_singular_arcs),
             "costate0_transcription": [float(v) for v in tr.costate0],
             "costate0_max_abs_difference": float(np.max(np.abs(np.asarray(tr.costate0) - lam0))),
             "seconds": time.perf_counter() - t0}

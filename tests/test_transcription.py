@@ -64,6 +64,28 @@ def test_singular_and_zero_arcs():
     assert z.arcs[0].kind == "singular" and z.arcs[0].zero and z.sequence == "0"
 
 
+def test_singular_feedback_tells_a_singular_arc_from_a_discretized_fast_switching():
+    """Two deep interior runs: on the first u follows a given feedback u_sing (up to 1e-3
+    noise), on the second u alternates +-0.8 (a fast switching smeared by the grid) around
+    u_sing = 0.  Both pass the depth test; only the first is verified by the feedback."""
+    t = _grid()
+    u = np.ones(100)
+    us = np.zeros(100)
+    us[20:40] = 0.2 * np.linspace(-1, 1, 20)
+    u[20:40] = us[20:40] + 1e-3 * np.cos(np.arange(20))
+    u[40:50] = -1.0
+    u[50:70] = np.where(np.arange(20) % 2 == 0, 0.8, -0.8)
+    u[70:] = -1.0
+    cs = detect_control(t, u, -1.0, 1.0, None, min_singular=1.0, feedback=us, feedback_tol=0.1)
+    sing = cs.singular_arcs
+    assert [a.kind for a in cs.arcs] == ["bang+", "singular", "bang-", "singular", "bang-"]
+    assert sing[0].feedback_rms < 2e-3 and sing[1].feedback_rms > 0.7
+    assert cs.verified_singular_arcs == [sing[0]]
+    assert "feedback_rms" in sing[0].to_dict()
+    plain = detect_control(t, u, -1.0, 1.0, None, min_singular=1.0)
+    assert plain.verified_singular_arcs == [] and "feedback_rms" not in plain.arcs[1].to_dict()
+
+
 def test_short_bang_inside_a_singular_arc_is_an_interruption():
     t = _grid()
     u = np.ones(100)

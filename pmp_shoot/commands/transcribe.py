@@ -112,10 +112,20 @@ def print_transcription(tr, st, out=None) -> None:
     print(st.table(), file=out)
 
 
+def _verified(st) -> str:
+    """", k of n singular arcs follow the singular feedback" when the feedback was tested."""
+    tested = [c for c in (st.controls if st else []) if c.feedback_tol is not None]
+    if not tested:
+        return ""
+    n = sum(len(c.singular_arcs) for c in tested)
+    k = sum(len(c.verified_singular_arcs) for c in tested)
+    return f" ({k} of {n} singular arcs follow u_sing(w, lambda))"
+
+
 def run(args: argparse.Namespace) -> int:
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK
     from ..models import get_model
-    from ..structure import detect_structure
+    from ..structure import detect_structure_checked
     from ..transcription import to_dict
 
     model = get_model(args.model)
@@ -123,13 +133,13 @@ def run(args: argparse.Namespace) -> int:
     _check_output(args.json, "--json")
     _check_output(args.plot, "--plot")
     tr = _transcribe(args, model, overrides, sys.stderr)
-    st = detect_structure(tr) if tr.feasible else None
+    st = detect_structure_checked(tr) if tr.feasible else None
     if st is not None and not args.quiet:
         print_transcription(tr, st)
     word = {"Solve_Succeeded": "optimal", "Solved_To_Acceptable_Level": "acceptable (not optimal)"}
     nodal = " (nodal controls)" if getattr(tr, "control_scheme", "cell") == "nodal" else ""
     print(f"transcription N = {tr.grid}{nodal}: {word.get(tr.status, 'FAILED')}: IPOPT {tr.status}, "
-          f"t_f = {tr.tf:.8f}" + (f", {st.label}" if st else ""))
+          f"t_f = {tr.tf:.8f}" + (f", {st.label}" if st else "") + _verified(st))
     if args.json:
         d = to_dict(tr, st.to_dict() if st else None, arrays=args.arrays)
         d["bang_bang"] = st.bang_bang if st else None
