@@ -278,6 +278,92 @@ class StructureSweep:
         return out
 
 
+def best_records(sw: StructureSweep, reverse: bool = False) -> list[dict]:
+    """The best (smallest t_f) record at every value solved on the sweep's grid, in order."""
+    values = sorted({r["value"] for r in sw.records if r["grid"] == sw.grid}, reverse=reverse)
+    return [b[0] for b in (sw.best(v) for v in values) if b]
+
+
+def report_direct(sw: StructureSweep, best: Sequence[dict], br: dict | None,
+                  checks: Sequence[dict], symbol: str, paper: float | None = None) -> None:
+    """Print the sweep's table (value, t_f, u3 sequence, singular arcs, start), the bracket and
+    the grid checks of its ends."""
+    print(f"{symbol:<9} t_f (best)     {sw.watch} structure")
+    for r in best:
+        kind = ("bang-bang" if r["bang_bang"] else
+                f"{r['singular_arcs']} singular, length {r['singular_length']:.4f}")
+        print(f"{r['value']:<9.5g} {r['tf']:.8f}  {r['sequences'][sw.watch][:40]:<40} {kind}  "
+              f"({r['start']})")
+    if br:
+        ref = f"; paper {paper}" if paper is not None else ""
+        print(f"direct: transition {symbol} in [{br['bracket'][0]:.5f}, {br['bracket'][1]:.5f}] "
+              f"(N = {sw.grid}){ref}")
+    for c in checks:
+        li = c["fine"]["longest_interior"]
+        print(f"  grid check {symbol} = {c['value']:.5f}: N = {c['fine']['grid']} "
+              f"t_f = {c['fine']['tf']:.8f}, {sw.watch} singular arcs {c['fine']['singular_arcs']} "
+              f"(length {c['fine']['singular_length']:.4f}), longest interior run "
+              f"{li['cells'] if li else 0} cells: {c['verdict']}")
+
+
+def continue_from_transcription(sw: StructureSweep, out: Path, start_value: float,
+                                end_value: float, steps: int, resume: bool) -> dict:
+    """The indirect half of a transition script: shoot the best transcription at
+    ``start_value`` (10-segment multiple shooting, `pmp_shoot.warmstart`; kept in
+    OUT/start_extremal.json) and follow the extremal with `pmp_shoot.continuation` toward
+    ``end_value`` (OUT/homotopy/, resumable).  Returns start (t_f, costate0, residual, H drift,
+    terminal error, switching times), start_structure, status, reason, reached, tf_reached,
+    points, changes (non-transient structure changes: value, bracket, kind, controls,
+    description), changes_of_watched (those of the watched control) and path [(value, t_f)]."""
+    from .continuation import load_run, read_path, run_homotopy
+    from .integrate import HamiltonianFlow
+    from .shooting import ShootingFunction
+    from .warmstart import shoot_from_transcription
+
+    _, tr = sw.best(start_value)
+    sfile = out / "start_extremal.json"
+    t0 = time.perf_counter()
+    if resume and sfile.is_file():
+        start = json.loads(sfile.read_text())
+    else:
+        start = shoot_from_transcription(tr, sw.model, nodes=10).to_dict()
+        sfile.write_text(json.dumps(start, indent=1) + "\n")
+    sym = sw.param
+    print(f"start extremal at {sym} = {start_value:g}: converged {start['converged']}, "
+          f"t_f = {start['tf']:.10f}, |S| = {start['residual_norm']:.1e}, "
+          f"max|H-1| = {start['hamiltonian_drift']:.1e}, "
+          f"|w(tf)-wf| = {start['terminal_error']:.1e}, {time.perf_counter() - t0:.1f} s")
+    head = {k: start.get(k) for k in ("tf", "costate0", "residual_norm", "hamiltonian_drift",
+                                      "terminal_error", "switching_times")}
+    if not start["converged"]:
+        return {"start": head, "status": "start not converged", "reason": start["reason"]}
+    flow = HamiltonianFlow(sw.model, sw._params(start_value))
+    shoot = ShootingFunction(flow, np.array(start["extra"]["node_fractions"]))
+    z0 = np.concatenate([start["costate0"], [start["tf"]],
+                         *[np.array(v) for v in start["extra"]["node_values"]]])
+    hdir = out / "homotopy"
+    if resume and read_path(hdir / "path.jsonl"):
+        z0 = None
+    run_homotopy(shoot, sym, z0, start_value, end_value, hdir, steps=steps, resume=resume)
+    recs, summ = load_run(hdir)
+    changes = [{k: c.get(k) for k in ("value", "bracket", "kind", "controls", "description")}
+               for r in recs for c in (r["continuation"].get("changes") or [])
+               if not c.get("transient")]
+    res = {"start": head,
+           "start_structure": recs[0]["continuation"]["structure"] if recs else None,
+           "status": summ["status"] if summ else None, "reason": summ["reason"] if summ else None,
+           "reached": recs[-1]["continuation"]["value"] if recs else None,
+           "tf_reached": recs[-1]["tf"] if recs else None, "points": len(recs),
+           "changes": changes,
+           "changes_of_watched": [c for c in changes if sw.watch in (c.get("controls") or [])],
+           "path": [(r["continuation"]["value"], r["tf"]) for r in recs]}
+    print(f"indirect: {len(recs)} points, {sym} {start_value:g} -> {res['reached']}: "
+          f"{res['status']}: {res['reason']}")
+    for c in changes:
+        print(f"  {sym} = {c['value']:.8f} {c['kind']}: {c['description']}")
+    return res
+
+
 def artefact_verdict(coarse: dict, fine: dict) -> str:
     """"singular" if the longest interior run keeps its length on the finer grid (and is at
     least 8 cells there), "grid artefact" if its number of cells does not grow, else "unclear"."""

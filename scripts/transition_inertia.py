@@ -24,55 +24,18 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-
-from pmp_shoot.continuation import load_run, read_path, run_homotopy
-from pmp_shoot.integrate import HamiltonianFlow
 from pmp_shoot.models import get_model
-from pmp_shoot.shooting import ShootingFunction
-from pmp_shoot.transition import StructureSweep, artefact_verdict, finite, plot_sweep
-from pmp_shoot.warmstart import shoot_from_transcription
+from pmp_shoot.transition import (
+    StructureSweep,
+    artefact_verdict,
+    best_records,
+    continue_from_transcription,
+    finite,
+    plot_sweep,
+    report_direct,
+)
 
 VALUES = (2.0, 1.5, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.12)
-
-
-def indirect(sw: StructureSweep, out: Path, i0: float, i1: float, steps: int, resume: bool) -> dict:
-    """Shoot the transcription at I = i0 and continue the extremal towards i1."""
-    model = get_model("underwater_vehicle")
-    _, tr = sw.best(i0)
-    sfile = out / "start_extremal.json"
-    t0 = time.perf_counter()
-    if resume and sfile.is_file():
-        start = json.loads(sfile.read_text())
-    else:
-        start = shoot_from_transcription(tr, model, nodes=10).to_dict()
-        sfile.write_text(json.dumps(start, indent=1) + "\n")
-    print(f"start extremal at I = {i0:g}: converged {start['converged']}, t_f = {start['tf']:.10f}, "
-          f"|S| = {start['residual_norm']:.1e}, max|H-1| = {start['hamiltonian_drift']:.1e}, "
-          f"{time.perf_counter() - t0:.1f} s")
-    if not start["converged"]:
-        return {"start_tf": start["tf"], "status": "start not converged", "reason": start["reason"]}
-    flow = HamiltonianFlow(model, {"I": i0, "b3": 1.0})
-    shoot = ShootingFunction(flow, np.array(start["extra"]["node_fractions"]))
-    z0 = np.concatenate([start["costate0"], [start["tf"]],
-                         *[np.array(v) for v in start["extra"]["node_values"]]])
-    hdir = out / "homotopy"
-    if resume and read_path(hdir / "path.jsonl"):
-        z0 = None
-    run_homotopy(shoot, "I", z0, i0, i1, hdir, steps=steps, resume=resume)
-    recs, summ = load_run(hdir)
-    changes = [c for r in recs for c in (r["continuation"].get("changes") or []) if not c.get("transient")]
-    res = {"start_I": i0, "start_tf": start["tf"], "start_residual": start["residual_norm"],
-           "start_structure": recs[0]["continuation"]["structure"] if recs else None,
-           "status": summ["status"] if summ else None, "reason": summ["reason"] if summ else None,
-           "reached": recs[-1]["continuation"]["value"] if recs else None,
-           "tf_reached": recs[-1]["tf"] if recs else None, "points": len(recs),
-           "changes": [{k: c[k] for k in ("value", "bracket", "kind", "description")} for c in changes],
-           "path": [(r["continuation"]["value"], r["tf"]) for r in recs]}
-    print(f"indirect: {len(recs)} points, I {i0:g} -> {res['reached']}: {res['status']}: {res['reason']}")
-    for c in res["changes"]:
-        print(f"  I = {c['value']:.8f} {c['kind']}: {c['description']}")
-    return res
 
 
 def main() -> None:
@@ -98,23 +61,12 @@ def main() -> None:
     for c in checks:
         c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
     direct_s = time.perf_counter() - t0
-    best_all = [sw.best(v)[0] for v in sorted({r["value"] for r in sw.records if r["grid"] == args.grid},
-                                              reverse=True) if sw.best(v)]
-    print("I         t_f (best)     u3 structure")
-    for r in best_all:
-        kind = ("bang-bang" if r["bang_bang"] else
-                f"{r['singular_arcs']} singular, length {r['singular_length']:.4f}")
-        print(f"{r['value']:<9.5g} {r['tf']:.8f}  {r['sequences']['u3'][:40]:<40} {kind}  ({r['start']})")
-    if br:
-        print(f"direct: I* in [{br['bracket'][0]:.5f}, {br['bracket'][1]:.5f}] (N = {args.grid})")
-    for c in checks:
-        li = c["fine"]["longest_interior"]
-        print(f"  grid check I = {c['value']:.5f}: N = {c['fine']['grid']} t_f = {c['fine']['tf']:.8f}, "
-              f"u3 singular arcs {c['fine']['singular_arcs']} (length {c['fine']['singular_length']:.4f}), "
-              f"longest interior run {li['cells'] if li else 0} cells: {c['verdict']}")
+    best_all = best_records(sw, reverse=True)
+    report_direct(sw, best_all, br, checks, "I")
     hom = None
     if br and not args.no_homotopy:
-        hom = indirect(sw, out, br["bang_bang_side"], min(values), args.steps, args.resume)
+        hom = continue_from_transcription(sw, out, br["bang_bang_side"], min(values), args.steps,
+                                          args.resume)
     summary = finite({
         "schema": "pmp_shoot.transition_inertia/1", "b3": 1.0, "grid": args.grid,
         "controls": args.controls,

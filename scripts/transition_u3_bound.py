@@ -27,12 +27,16 @@ from pathlib import Path
 
 import numpy as np
 
-from pmp_shoot.continuation import load_run, read_path, run_homotopy
-from pmp_shoot.integrate import HamiltonianFlow
 from pmp_shoot.models import get_model
-from pmp_shoot.shooting import ShootingFunction
-from pmp_shoot.transition import StructureSweep, artefact_verdict, finite, plot_sweep
-from pmp_shoot.warmstart import shoot_from_transcription
+from pmp_shoot.transition import (
+    StructureSweep,
+    artefact_verdict,
+    best_records,
+    continue_from_transcription,
+    finite,
+    plot_sweep,
+    report_direct,
+)
 
 PAPER = 0.107
 VALUES = (0.08, 0.09, 0.1, 0.105, 0.11, 0.115, 0.12, 0.13, 0.14, 0.15, 0.17, 0.2)
@@ -48,52 +52,6 @@ def onset_extrapolation(best: list[dict]) -> dict | None:
         return None
     a, b = np.polyfit([v for v, _ in sing], [L for _, L in sing], 1)
     return {"onset": float(-b / a), "slope": float(a), "points": sing}
-
-
-def indirect(sw: StructureSweep, out: Path, b0: float, b1: float, steps: int, resume: bool,
-             inertia: float) -> dict:
-    model = get_model("underwater_vehicle")
-    rec, tr = sw.best(b0)
-    sfile = out / "start_extremal.json"
-    t0 = time.perf_counter()
-    if resume and sfile.is_file():
-        start = json.loads(sfile.read_text())
-    else:
-        ext = shoot_from_transcription(tr, model, nodes=10)
-        start = ext.to_dict()
-        sfile.write_text(json.dumps(start, indent=1) + "\n")
-    shoot_s = time.perf_counter() - t0
-    print(f"start extremal at b3 = {b0:g}: converged {start['converged']}, t_f = {start['tf']:.10f}, "
-          f"|S| = {start['residual_norm']:.1e}, max|H-1| = {start['hamiltonian_drift']:.1e}, "
-          f"|w(tf)-wf| = {start['terminal_error']:.1e}, {shoot_s:.1f} s")
-    if not start["converged"]:
-        return {"start": start, "status": "start not converged"}
-    flow = HamiltonianFlow(model, {"I": inertia, "b3": b0})
-    fr = np.array(start["extra"]["node_fractions"])
-    shoot = ShootingFunction(flow, fr)
-    z0 = np.concatenate([start["costate0"], [start["tf"]],
-                         *[np.array(v) for v in start["extra"]["node_values"]]])
-    hdir = out / "homotopy"
-    if resume and read_path(hdir / "path.jsonl"):
-        z0 = None
-    run_homotopy(shoot, "b3", z0, b0, b1, hdir, steps=steps, resume=resume)
-    recs, summ = load_run(hdir)
-    changes = [c for r in recs for c in (r["continuation"].get("changes") or [])]
-    u3 = [c for c in changes if "u3" in (c.get("controls") or []) and not c.get("transient")]
-    res = {"start": {k: start[k] for k in ("tf", "costate0", "residual_norm", "hamiltonian_drift",
-                                           "terminal_error", "switching_times")},
-           "start_structure": recs[0]["continuation"]["structure"] if recs else None,
-           "status": summ["status"] if summ else None, "reason": summ["reason"] if summ else None,
-           "reached": recs[-1]["continuation"]["value"] if recs else None,
-           "tf_reached": recs[-1]["tf"] if recs else None, "points": len(recs),
-           "u3_changes": [{k: c[k] for k in ("value", "bracket", "kind", "description")} for c in u3],
-           "other_changes": len(changes) - len(u3),
-           "path": [(r["continuation"]["value"], r["tf"]) for r in recs]}
-    print(f"indirect: {len(recs)} points, b3 {b0:g} -> {res['reached']:.6f}: {res['status']}: "
-          f"{res['reason']}")
-    for c in res["u3_changes"]:
-        print(f"  b3 = {c['value']:.8f} {c['kind']}: {c['description']}")
-    return res
 
 
 def main() -> None:
@@ -121,27 +79,14 @@ def main() -> None:
     for c in checks:
         c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
     direct_s = time.perf_counter() - t0
-    best_all = [sw.best(v)[0] for v in sorted({r["value"] for r in sw.records if r["grid"] == args.grid})
-                if sw.best(v)]
+    best_all = best_records(sw)
     ext = onset_extrapolation(best_all)
-    print("b3        t_f (best)     u3 structure")
-    for r in best_all:
-        kind = ("bang-bang" if r["bang_bang"] else
-                f"{r['singular_arcs']} singular, length {r['singular_length']:.4f}")
-        print(f"{r['value']:<9.5g} {r['tf']:.8f}  {r['sequences']['u3']:<16} {kind}  ({r['start']})")
-    if br:
-        print(f"direct: transition b3 in [{br['bracket'][0]:.5f}, {br['bracket'][1]:.5f}] "
-              f"(N = {args.grid}); paper {PAPER}")
-    for c in checks:
-        li = c["fine"]["longest_interior"]
-        print(f"  grid check b3 = {c['value']:.5f}: N = {c['fine']['grid']} t_f = {c['fine']['tf']:.8f}, "
-              f"u3 singular arcs {c['fine']['singular_arcs']} (length {c['fine']['singular_length']:.4f}), "
-              f"longest interior run {li['cells'] if li else 0} cells: {c['verdict']}")
+    report_direct(sw, best_all, br, checks, "b3", paper=PAPER)
     if ext:
         print(f"  singular length -> 0 (linear, {len(ext['points'])} points): b3 = {ext['onset']:.5f}")
     hom = None
     if not args.no_homotopy:
-        hom = indirect(sw, out, values[0], args.to, args.steps, args.resume, args.inertia)
+        hom = continue_from_transcription(sw, out, values[0], args.to, args.steps, args.resume)
     summary = finite({
         "schema": "pmp_shoot.transition_u3_bound/1", "inertia": args.inertia, "grid": args.grid,
         "controls": args.controls, "paper_transition": PAPER,
