@@ -116,13 +116,18 @@ class StructureSweep:
     """Sweep, bisection and grid check of the control structure of transcriptions in ``param``.
 
     ``fixed``: the other parameter values; ``grid``: N of the sweep; ``controls``: Heun's control
-    scheme; ``watch``: the control whose singular arcs define the transition.
+    scheme; ``watch``: the control whose singular arcs define the transition; ``criterion``: the
+    record key that says "no singular arc" -- "bang_bang" (the depth-and-length test) or
+    "bang_bang_verified" (no singular arc that follows the singular feedback, `classify`).
     """
 
     def __init__(self, model: ControlAffineModel, param: str, fixed: Mapping[str, float],
                  out: str | Path, *, grid: int = 1000, controls: str = "cell", watch: str = "u3",
                  min_cells: int = 8, resume: bool = False, progress: bool = True,
-                 tol: float = 1e-9) -> None:
+                 tol: float = 1e-9, criterion: str = "bang_bang") -> None:
+        if criterion not in ("bang_bang", "bang_bang_verified"):
+            raise ValueError(f"unknown structure criterion '{criterion}'")
+        self.criterion = criterion
         self.model, self.param = model, model.canonical(param)
         self.fixed = dict(fixed)
         self.grid, self.controls, self.watch = int(grid), controls, watch
@@ -236,13 +241,18 @@ class StructureSweep:
                 self.solve(v, start=f"from {_key(values[k + 1])}", source=src[1])
         return [self.best(v)[0] for v in values if self.best(v)]
 
+    def _bb(self, value: float) -> bool:
+        rec = self.best(value)[0]
+        return bool(rec.get(self.criterion, rec["bang_bang"]))
+
     def bracket(self, values: Sequence[float], width: float, max_mid: int = 12) -> dict | None:
         """Bisection on the watched control's structure between the first pair of neighbouring
-        ``values`` whose best solutions differ (bang-bang / singular), to ``width``."""
+        ``values`` whose best solutions differ (bang-bang / singular by ``criterion``), to
+        ``width``."""
         vals = sorted(float(v) for v in values if self.best(v))
         pair = None
         for a, b in zip(vals[:-1], vals[1:]):
-            if self.best(a)[0]["bang_bang"] != self.best(b)[0]["bang_bang"]:
+            if self._bb(a) != self._bb(b):
                 pair = (a, b)
                 break
         if pair is None:
@@ -254,12 +264,12 @@ class StructureSweep:
             for src in (a, b):
                 self.solve(m, start=f"from {_key(src)}", source=self.best(src)[1], phase="bisection")
             mids += 1
-            if self.best(m)[0]["bang_bang"] == self.best(a)[0]["bang_bang"]:
+            if self._bb(m) == self._bb(a):
                 a = m
             else:
                 b = m
         lo, hi = sorted((a, b))
-        bb = a if self.best(a)[0]["bang_bang"] else b
+        bb = a if self._bb(a) else b
         sg = b if bb == a else a
         return {"bracket": [lo, hi], "estimate": 0.5 * (lo + hi), "bang_bang_side": bb,
                 "singular_side": sg, "midpoints": mids, "grid": self.grid,
@@ -291,7 +301,8 @@ def report_direct(sw: StructureSweep, best: Sequence[dict], br: dict | None,
     print(f"{symbol:<9} t_f (best)     {sw.watch} structure")
     for r in best:
         kind = ("bang-bang" if r["bang_bang"] else
-                f"{r['singular_arcs']} singular, length {r['singular_length']:.4f}")
+                f"{r['singular_arcs']} singular ({r.get('verified_singular_arcs', '-')} follow "
+                f"u_sing), length {r['singular_length']:.4f}")
         print(f"{r['value']:<9.5g} {r['tf']:.8f}  {r['sequences'][sw.watch][:40]:<40} {kind}  "
               f"({r['start']})")
     if br:

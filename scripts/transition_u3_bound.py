@@ -66,12 +66,16 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--no-homotopy", action="store_true")
     ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--verified", action="store_true",
+                    help="bracket on singular arcs that follow the singular feedback "
+                         "(bang_bang_verified) instead of the depth-and-length test")
     args = ap.parse_args()
     out = Path(args.out)
     values = [float(v) for v in args.values.split(",")]
     t0 = time.perf_counter()
     sw = StructureSweep(get_model("underwater_vehicle"), "b3", {"I": args.inertia}, out,
-                        grid=args.grid, controls=args.controls, min_cells=6, resume=args.resume)
+                        grid=args.grid, controls=args.controls, min_cells=6, resume=args.resume,
+                        criterion="bang_bang_verified" if args.verified else "bang_bang")
     print(f"sweep of transcriptions in b3 at I = {args.inertia:g}, N = {args.grid} ({args.controls})")
     sw.sweep(values, cold=True)
     br = sw.bracket(values, args.width)

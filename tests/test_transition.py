@@ -87,3 +87,24 @@ def test_artefact_verdict():
                             {"longest_interior": {"t0": 1.0, "t1": 1.2, "cells": 40}}) == "singular"
     assert artefact_verdict({"longest_interior": {"t0": 1.0, "t1": 1.02, "cells": 2}},
                             {"longest_interior": {"t0": 1.0, "t1": 1.01, "cells": 2}}) == "grid artefact"
+
+
+def test_bracket_follows_the_chosen_structure_criterion(tmp_path):
+    """Three recorded solves: bang-bang at 0.1; at 0.15 a deep interior arc that does not follow
+    the singular feedback (a discretized fast switching); at 0.2 a verified singular arc.  The
+    depth-and-length test brackets the change in [0.1, 0.15], the feedback test in [0.15, 0.2]."""
+    from pmp_shoot.models import get_model
+    from pmp_shoot.transition import StructureSweep
+
+    recs = [{"value": 0.1, "bang_bang": True, "bang_bang_verified": True},
+            {"value": 0.15, "bang_bang": False, "bang_bang_verified": True},
+            {"value": 0.2, "bang_bang": False, "bang_bang_verified": False}]
+    got = {}
+    for crit in ("bang_bang", "bang_bang_verified"):
+        sw = StructureSweep(get_model("underwater_vehicle"), "b3", {"I": 0.12}, tmp_path / crit,
+                            grid=100, criterion=crit, progress=False)
+        sw.records = [{**r, "grid": 100, "feasible": True, "tf": 9.5, "start": "cold"} for r in recs]
+        got[crit] = sw.bracket([0.1, 0.15, 0.2], width=1.0)["bracket"]
+    assert got == {"bang_bang": [0.1, 0.15], "bang_bang_verified": [0.15, 0.2]}
+    with pytest.raises(ValueError):
+        StructureSweep(get_model("underwater_vehicle"), "b3", {}, tmp_path / "x", criterion="nope")
