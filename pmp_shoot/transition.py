@@ -411,25 +411,41 @@ def plot_sweep(records: list[dict], path: str | Path, *, param_label: str, title
         if r["value"] not in best or r["tf"] < best[r["value"]]["tf"]:
             best[r["value"]] = r
     xs = sorted(best)
+    tested = any("bang_bang_verified" in r for r in recs)
+
+    def colour(r: dict) -> str:
+        """C0 bang-bang; C3 singular arcs (that follow u_sing, when tested); C1 arcs that pass
+        the depth test only (a discretized fast switching)."""
+        if r["bang_bang"]:
+            return "C0"
+        return "C1" if tested and r.get("bang_bang_verified", False) else "C3"
+
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.5, 8), sharex=True)
     for r in recs:
-        ax1.plot(r["value"], r["tf"], "o", mfc="none", color="C0" if r["bang_bang"] else "C3", ms=6)
+        ax1.plot(r["value"], r["tf"], "o", mfc="none", color=colour(r), ms=6)
     ax1.plot(xs, [best[x]["tf"] for x in xs], "-", color="k", lw=1)
     for x in xs:
-        ax1.plot(x, best[x]["tf"], "o", color="C0" if best[x]["bang_bang"] else "C3", ms=4)
+        ax1.plot(x, best[x]["tf"], "o", color=colour(best[x]), ms=4)
     if path_points:
         pp = sorted(path_points)
         ax1.plot([p for p, _ in pp], [t for _, t in pp], "-", color="C2", lw=1.5,
                  label="indirect bang-bang branch (continuation)")
     ax1.plot([], [], "o", color="C0", label=f"{watch} bang-bang (transcription N = {grid})")
-    ax1.plot([], [], "o", color="C3", label=f"{watch}-singular arcs (transcription N = {grid})")
+    ax1.plot([], [], "o", color="C3", label=f"{watch}-singular arcs (transcription N = {grid})"
+             + (f", {watch} = {watch}_sing on them" if tested else ""))
+    if tested:
+        ax1.plot([], [], "o", color="C1", label=f"deep interior arcs where {watch} != {watch}_sing "
+                                                 "(discretized fast switching)")
     ax1.set_ylabel("t_f")
     ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
     ax2.plot(xs, [best[x]["switch_counts"][watch] for x in xs], "s-", color="C1", ms=4,
              label=f"switches of {watch}")
     ax2.plot(xs, [best[x]["singular_arcs"] for x in xs], "o-", color="C3", ms=4,
-             label=f"{watch}-singular arcs")
+             label=f"{watch}-singular arcs (depth test)")
+    if tested:
+        ax2.plot(xs, [best[x].get("verified_singular_arcs", 0) for x in xs], "d-", color="k",
+                 ms=4, label=f"of them {watch} = {watch}_sing")
     ax3 = ax2.twinx()
     ax3.plot(xs, [best[x]["singular_length"] for x in xs], "^--", color="C4", ms=4,
              label="total singular length")
