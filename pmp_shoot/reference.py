@@ -23,12 +23,20 @@ class ScipyFlow:
     """Bang-bang Hamiltonian flow of ``model`` by solve_ivp with switching events."""
 
     def __init__(self, model: ControlAffineModel, parameters: Mapping[str, float] | None = None,
-                 rtol: float = 1e-12, atol: float = 1e-12) -> None:
+                 rtol: float = 1e-12, atol: float = 1e-12,
+                 special: Mapping[int, sp.Expr] | None = None) -> None:
+        """``special``: controls given by a feedback law u_i = law(w, lambda) (a sympy expression
+        in the state-costate symbols and the parameters, e.g. `singular.regularized_law`)
+        instead of bang by the sign of phi_i; they are not switched.  By the envelope theorem
+        the costate equations stay lambda' = -dH/dw at u = u*(y); the variational equations
+        (``jacobian``) are those of bang controls and are not supported with ``special``."""
         self.model = model
         sysm = derive(model)
         self.values = model.parameter_values(parameters)
         subs = {s: self.values[str(s)] for s in model.parameters}
         y, u = sp.Matrix(sysm.y), sp.Matrix(sysm.u)
+        self.special = {int(i): sp.lambdify((y,), sp.sympify(e).xreplace(subs), "numpy")
+                        for i, e in (special or {}).items()}
         F = sp.Matrix(sysm.field).xreplace(subs)
         self._F = sp.lambdify((y, u), F, "numpy")
         self._J = sp.lambdify((y, u), F.jacobian(y), "numpy")
@@ -41,11 +49,14 @@ class ScipyFlow:
         self.n, self.m, self.ny = model.n, model.m, 2 * model.n
         self.rtol, self.atol = rtol, atol
 
-    def _u(self, sigma):
-        return np.where(np.asarray(sigma) > 0, self.hi, self.lo)
+    def _u(self, sigma, y=None):
+        u = np.where(np.asarray(sigma) > 0, self.hi, self.lo).astype(float)
+        for i, law in self.special.items():
+            u[i] = float(law(y))
+        return u
 
     def field(self, y, sigma):
-        return np.asarray(self._F(y, self._u(sigma)), float).ravel()
+        return np.asarray(self._F(y, self._u(sigma, y)), float).ravel()
 
     def switching(self, y):
         return np.asarray(self._phi(y), float).ravel()
@@ -55,22 +66,28 @@ class ScipyFlow:
         y = np.asarray(y0, float).copy()
         sigma = np.where(self.switching(y) >= 0, 1, -1)
         ncol = 0 if jacobian is None else jacobian.shape[1]
+        if ncol and self.special:
+            raise ValueError("variational equations with feedback (special) controls are not "
+                             "implemented in the reference flow")
         z = y if jacobian is None else np.concatenate([y, np.asarray(jacobian, float).ravel()])
         ny = self.ny
         t = 0.0
         switches = []
+        feedback = bool(self.special)
         while t < t1:
-            u = self._u(sigma)
+            u = self._u(sigma, y)
 
-            def rhs(_t, zz, u=u):
-                f = np.asarray(self._F(zz[:ny], u), float).ravel()
+            def rhs(_t, zz, u=u, sigma=sigma):
+                uu = self._u(sigma, zz[:ny]) if feedback else u
+                f = np.asarray(self._F(zz[:ny], uu), float).ravel()
                 if ncol == 0:
                     return f
                 P = zz[ny:].reshape(ny, ncol)
                 return np.concatenate([f, (np.asarray(self._J(zz[:ny], u), float) @ P).ravel()])
 
             events = []
-            for i in range(self.m):
+            bang = [i for i in range(self.m) if i not in self.special]
+            for i in bang:
                 def ev(_t, zz, i=i):
                     return float(np.asarray(self._phi(zz[:ny]), float).ravel()[i])
                 ev.terminal = True
@@ -80,7 +97,7 @@ class ScipyFlow:
                             events=events)
             z = sol.y[:, -1].copy()
             t = float(sol.t[-1])
-            fired = [i for i in range(self.m) if len(sol.t_events[i]) and sol.status == 1]
+            fired = [i for k, i in enumerate(bang) if len(sol.t_events[k]) and sol.status == 1]
             if sol.status != 1 or not fired:
                 break
             # switch the control(s) that fired (saltation for the variational part)
@@ -95,6 +112,7 @@ class ScipyFlow:
                     P = P + np.outer(fp - fm, g @ P) / (g @ fm)
                     z = np.concatenate([z[:ny], P.ravel()])
                 switches.append((t, i))
+            y = z[:ny]
             if len(switches) > max_switches:
                 break
         jac = z[ny:].reshape(ny, ncol) if ncol else None

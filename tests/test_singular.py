@@ -178,3 +178,63 @@ def test_chattering_report_counts_pieces():
     arcs, rep = chattering_report(t, s, -1.0, 1.0, min_singular=0.5, window=0.8)
     assert len(arcs) == 1 and abs(arcs[0][0] - 1.0) < 1e-3
     assert rep["junctions"][0]["side"] == "entry"
+
+
+def test_regularized_flow_against_solve_ivp(vehicle, reg_start):
+    """The compiled regularized flow (u3 = the smooth law, u1 and u2 bang with switching events)
+    against the plain scipy flow of the same derived model with the law lambdified from sympy
+    (DOP853), from lambda(0) of the shipped eps = 1e-2 member.  The regularized flow is strongly
+    unstable (the closed loop on a singular arc grows like exp((|B|/(2 eps))^(1/4) t), the
+    reason for its 20 shooting segments), so the comparison is on [0, 2] (one u2 switch): the
+    difference shrinks with scipy's tolerance and is below 2e-8 at 1e-13."""
+    from pmp_shoot.reference import ScipyFlow
+    from pmp_shoot.regularization import RegularizedFlow, RegularizedShooting
+    from pmp_shoot.singular import regularized_law, regularized_model
+
+    fl = RegularizedFlow(vehicle, "u3", reg_start["parameters"])
+    sh = RegularizedShooting(fl, np.array(reg_start["node_fractions"]))
+    z = sh.vector(reg_start["costate0"], reg_start["tf"], [np.array(v) for v in reg_start["node_values"]])
+    lam0, _, _ = sh.unpack(z)
+    y0 = np.concatenate([fl.w0, lam0])
+    r = fl(y0, 0.0, 2.0)
+    rm = regularized_model(vehicle)
+    law = regularized_law(rm, 2)
+    params = {**reg_start["parameters"], "eps_reg": reg_start["parameters"]["eps"]}
+    errors = []
+    for tol in (1e-11, 1e-13):
+        ref = ScipyFlow(rm, params, rtol=tol, atol=tol, special={2: law})
+        y_ref, _, sw_ref = ref(y0, 2.0)
+        assert [s.control for s in r.switches] == [i for _, i in sw_ref] == [1]
+        assert abs(r.switches[0].t - sw_ref[0][0]) < 1e-9
+        errors.append(float(np.max(np.abs(r.y - y_ref))))
+    assert errors[1] < 2e-8 and errors[1] < errors[0]
+    assert abs(fl.controls(r.y)[2] - ref.special[2](y_ref)) < 1e-8
+
+
+def test_regularized_shooting_jacobian_against_finite_differences(vehicle, reg_start):
+    """The exact Jacobian of the regularized multiple-shooting function (variational equations
+    through the smooth u3 law, saltations at the u1 / u2 switches) against central differences
+    at the shipped member, 1e-5 relative.  One entry is excluded: the t_f column on the segment
+    that ends at t_f/2, where u1 switches exactly at the node (the member is symmetric), so that
+    d/dt_f of its end is one-sided (the Jacobian takes the side of the end's sign, a central
+    difference averages the two)."""
+    from pmp_shoot.regularization import RegularizedFlow, RegularizedShooting
+
+    fl = RegularizedFlow(vehicle, "u3", reg_start["parameters"])
+    sh = RegularizedShooting(fl, np.array(reg_start["node_fractions"]))
+    z = sh.vector(reg_start["costate0"], reg_start["tf"], [np.array(v) for v in reg_start["node_values"]])
+    S, J = sh(z, jacobian=True)
+    J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)
+    rng = np.random.default_rng(3)
+    cols = sorted(set([0, 3, 5, 6] + list(rng.choice(len(z), 12, replace=False))))
+    for j in cols:
+        h = 1e-6 * max(1.0, abs(z[j]))
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        fd = (sh(zp) - sh(zm)) / (2 * h)
+        d = np.abs(fd - J[:, j])
+        if j == fl.n:                                    # the t_f column
+            k = int(np.flatnonzero(np.isclose(sh.fractions[1:], 0.5))[0])
+            d[k * fl.ny:(k + 1) * fl.ny] = 0.0
+        assert np.max(d) <= 1e-5 * max(1.0, np.max(np.abs(J[:, j]))), j
