@@ -655,6 +655,16 @@ def eval_hamiltonian(y, p, sigma, mode):
 
 
 @_njit(cache=True)
+def grid_controls(Y, p, S, mode, U):
+    """The controls at the rows of Y, with the bang signs S (one row each)."""
+    lo = _np.empty(NU)
+    hi = _np.empty(NU)
+    control_bounds(p, lo, hi)
+    for k in range(Y.shape[0]):
+        set_controls(Y[k], p, S[k], mode, lo, hi, U[k])
+
+
+@_njit(cache=True)
 def grid_values(Y, p, S, mode, H, PHI):
     """H and the switching functions at the rows of Y, with the bang signs S (one row each)."""
     lo = _np.empty(NU)

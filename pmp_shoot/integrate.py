@@ -168,6 +168,15 @@ class HamiltonianFlow:
         self.kernels.grid_values(Y, self.p, S, self._mode(mode), H, PHI)
         return H, PHI
 
+    def grid_controls(self, Y: np.ndarray, S: np.ndarray,
+                      mode: Sequence[int] | None = None) -> np.ndarray:
+        """The controls at each row of Y with bang signs S (m wide), in one compiled call."""
+        Y = np.ascontiguousarray(Y, dtype=float)
+        S = np.ascontiguousarray(S, dtype=np.int64)
+        U = np.empty((len(Y), self.m))
+        self.kernels.grid_controls(Y, self.p, S, self._mode(mode), U)
+        return U
+
     def field_jacobian(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.empty((self.ny, self.ny))
         self.kernels.field_jac(np.ascontiguousarray(y, dtype=float), np.asarray(u, float), self.p, out)

@@ -120,6 +120,24 @@ class RegularizedFlow:
         u = self.controls(y, sigma)
         return self.flow.hamiltonian(y, sigma, mode=self.mode) - self.eps * self.penalty(u[self.control])
 
+    def on_grid(self, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At every row of Y (2n wide), in compiled loops: the maximizing controls U (bang signs
+        from phi at that row), H_eps and the switching functions PHI -- `controls`,
+        `hamiltonian` and ``flow.switching`` row by row, without the Python per-row calls."""
+        Y = np.ascontiguousarray(Y, dtype=float)
+        _, PHI = self.flow.grid_values(Y, np.ones((len(Y), self.flow.m), np.int64), self.mode)
+        S = np.where(PHI >= 0.0, 1, -1).astype(np.int64)
+        H, _ = self.flow.grid_values(Y, S, self.mode)
+        U = self.flow.grid_controls(Y, S, self.mode)
+        i = self.control
+        u = U[:, i]
+        if self.kind == "quadratic":
+            psi = u * u
+        else:
+            b = float(self.flow.hi[i])
+            psi = 2.0 * b * b * (1.0 - np.sqrt(1.0 - np.minimum(1.0, (u / b) ** 2)))
+        return U, H - self.eps * psi, PHI
+
 
 @dataclass
 class RegularizedShooting(NodeLayout):

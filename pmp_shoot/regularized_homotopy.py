@@ -119,11 +119,10 @@ def measure_member(shoot: RegularizedShooting, z: np.ndarray, opts: HomotopyOpti
     lam0, tf, _ = shoot.unpack(z)
     t = np.linspace(0.0, tf, opts.npoints)
     Y = shoot.states_at(z, t)
-    U = np.array([fl.controls(y) for y in Y])
-    H = np.array([fl.hamiltonian(y) for y in Y])
+    U, H, _ = fl.on_grid(Y)
     b = float(fl.flow.hi[i])
     a = np.abs(U[:, i]) / b
-    us_all = np.array([fl.sing.control(Y[k], U[k]) for k in range(len(t))])
+    us_all = fl.sing.control_grid(Y, U)
     deep = runs_below(t, a, opts.depth, opts.min_length)
     half = runs_below(t, a, 0.5, opts.min_length)
     mins = [float(a[(t >= r[0]) & (t <= r[1])].min()) for r in deep]

@@ -257,7 +257,8 @@ def generate_singular_kernels(arc: SingularArc, system: HamiltonianSystem | None
     For control index i (suffix ``_<i>``), all taking the full control vector u (the entry u_i
     is ignored where it is replaced by u_i_sing):
 
-    - ``sing_control_<i>(y, u, p)``: u_i_sing = -A/B;
+    - ``sing_control_<i>(y, u, p)``: u_i_sing = -A/B, and ``sing_control_grid_<i>(Y, U, p, out)``
+      the same at every row of Y;
     - ``sing_junction_<i>(y, u, p, out)``: phi_i^(k), k = 0..2q-1 (the junction conditions);
     - ``sing_junction_grad_<i>(y, u, p, out)``: their gradients d/dy (2q x 2n);
     - ``sing_ab_<i>(y, u, p, out)``: (A, B) and ``sing_glc_<i>(y, u, p)``: (-1)^q B.
@@ -279,6 +280,14 @@ def generate_singular_kernels(arc: SingularArc, system: HamiltonianSystem | None
     src = [
         _njit(f"sing_control_{i}", "y, u, p", [("v", law)], mapping,
               f"Singular control u_{i}_sing = -A/B (order {arc.order}).", returns="v"),
+        f"""@njit(cache=True)
+def sing_control_grid_{i}(Y, U, p, out):
+    \"\"\"u_{i}_sing at the rows of Y with the other controls U (one row each).\"\"\"
+    for k in range(Y.shape[0]):
+        out[k] = sing_control_{i}(Y[k], U[k], p)
+
+
+""",
         _njit(f"sing_junction_{i}", "y, u, p, out",
               [(f"out[{k}]", e) for k, e in enumerate(jc)], mapping,
               "Junction functions phi_i^(k), k = 0..2q-1."),
@@ -314,6 +323,16 @@ class SingularKernels:
         """u_i_sing(y) with the other controls ``u`` (u_i entry ignored)."""
         y, u = self._args(y, u)
         return float(getattr(self.k, f"sing_control_{self.i}")(y, u, self.p))
+
+    def control_grid(self, Y, U):
+        """u_i_sing at every row of Y (2n wide) with the other controls U (m wide), compiled."""
+        import numpy as np
+
+        Y = np.ascontiguousarray(Y, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float)
+        out = np.empty(len(Y))
+        getattr(self.k, f"sing_control_grid_{self.i}")(Y, U, self.p, out)
+        return out
 
     def junction(self, y, u):
         """(phi_i, phi_i', ..., phi_i^(2q-1)) at y."""

@@ -238,3 +238,21 @@ def test_regularized_shooting_jacobian_against_finite_differences(vehicle, reg_s
             k = int(np.flatnonzero(np.isclose(sh.fractions[1:], 0.5))[0])
             d[k * fl.ny:(k + 1) * fl.ny] = 0.0
         assert np.max(d) <= 1e-5 * max(1.0, np.max(np.abs(J[:, j]))), j
+
+
+def test_regularized_grid_evaluation_equals_the_pointwise_one(vehicle, reg_start):
+    """`RegularizedFlow.on_grid` and `SingularKernels.control_grid` (compiled loops) give the same
+    controls, H_eps, switching functions and u3_sing as the row-by-row calls, on 501 points of
+    the shipped member."""
+    from pmp_shoot.regularization import RegularizedFlow, start_from
+
+    fl = RegularizedFlow(vehicle, "u3", reg_start["parameters"])
+    sh, z = start_from(fl, reg_start)
+    Y = sh.states_at(z, np.linspace(0.0, reg_start["tf"], 501))
+    U, H, PHI = sh.flow.on_grid(Y)
+    assert np.array_equal(U, np.array([sh.flow.controls(y) for y in Y]))
+    assert np.allclose(H, [sh.flow.hamiltonian(y) for y in Y], rtol=0, atol=1e-14)
+    assert np.array_equal(PHI, np.array([sh.flow.flow.switching(y) for y in Y]))
+    us = sh.flow.sing.control_grid(Y, U)
+    assert np.array_equal(us, [sh.flow.sing.control(Y[k], U[k]) for k in range(len(Y))])
+    assert np.max(np.abs(H - 1.0)) < 1e-9 and np.any(np.abs(U[:, 2]) < 0.5)
