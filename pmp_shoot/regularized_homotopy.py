@@ -375,12 +375,16 @@ def follow(path: RegularizedPath, start: tuple[RegularizedShooting, np.ndarray] 
 def _bisect(path: RegularizedPath, v_lo, z_lo, sh_lo, v_hi, flag: int, has_lo: bool,
             opts: HomotopyOptions, record: _Recorder, say) -> list[dict]:
     """Bisect between v_lo (solved: z_lo, sh_lo; flag ``flag`` of `flags` there iff ``has_lo``)
-    and v_hi (the opposite), each midpoint solved from the nearer solved v_lo side."""
+    and v_hi (the opposite), each midpoint solved from the nearer solved v_lo side (on re-adapted
+    nodes if the first attempt fails)."""
     rows = []
     for _ in range(opts.bisect):
         mid = 0.5 * (v_lo + v_hi)
         t0 = time.perf_counter()
         sh, rep = path.solve(mid, sh_lo.fractions, z_lo, opts.tol)
+        if not rep.converged:                 # as in the main loop: nodes re-adapted, once
+            sh_a, z_a = readapt(sh_lo, z_lo, path.eps)
+            sh, rep = path.solve(mid, sh_a.fractions, z_a, opts.tol)
         if not rep.converged:
             say(f"bisection {path.param} = {mid:.6g}: {rep.reason}")
             break

@@ -238,8 +238,9 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
             "completed": abs(last_value - args.target) <= 1e-12 * max(1.0, abs(args.target)),
             **summarize(rows, toward), "seconds": time.perf_counter() - t0}
     (out / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+    end = [r for r in rows if r["phase"] == "sweep"][-1]           # bisection rows come after
     print(f"{len(rows)} members in {out / 'path.jsonl'}; {name} {args.start:g} -> {last_value:.6g}, "
-          f"t_f {rows[0]['tf']:.10f} -> {rows[-1]['tf']:.10f}")
+          f"t_f {rows[0]['tf']:.10f} -> {end['tf']:.10f}")
     print(f"last member with interior {args.regularized} intervals / beyond: {summ['bracket']}; "
           f"with singular pieces / beyond: {summ['singular_pieces_bracket']}")
     if args.plot:
