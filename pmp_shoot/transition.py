@@ -313,7 +313,8 @@ def report_direct(sw: StructureSweep, best: Sequence[dict], br: dict | None,
         li = c["fine"]["longest_interior"]
         print(f"  grid check {symbol} = {c['value']:.5f}: N = {c['fine']['grid']} "
               f"t_f = {c['fine']['tf']:.8f}, {sw.watch} singular arcs {c['fine']['singular_arcs']} "
-              f"(length {c['fine']['singular_length']:.4f}), longest interior run "
+              f"({c['fine'].get('verified_singular_arcs', '-')} follow u_sing; "
+              f"length {c['fine']['singular_length']:.4f}), longest interior run "
               f"{li['cells'] if li else 0} cells: {c['verdict']}")
 
 
