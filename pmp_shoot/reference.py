@@ -29,16 +29,20 @@ class ScipyFlow:
         in the state-costate symbols and the parameters, e.g. `singular.regularized_law`)
         instead of bang by the sign of phi_i; they are not switched.  By the envelope theorem
         the costate equations stay lambda' = -dH/dw at u = u*(y); the variational equations
-        (``jacobian``) are those of bang controls and are not supported with ``special``."""
+        take the law's dependence on y into account (F_y + F_u_i d law_i/dy)."""
         self.model = model
         sysm = derive(model)
         self.values = model.parameter_values(parameters)
         subs = {s: self.values[str(s)] for s in model.parameters}
         y, u = sp.Matrix(sysm.y), sp.Matrix(sysm.u)
-        self.special = {int(i): sp.lambdify((y,), sp.sympify(e).xreplace(subs), "numpy")
-                        for i, e in (special or {}).items()}
+        laws = {int(i): sp.sympify(e).xreplace(subs) for i, e in (special or {}).items()}
+        self.special = {i: sp.lambdify((y,), e, "numpy") for i, e in laws.items()}
         F = sp.Matrix(sysm.field).xreplace(subs)
         self._F = sp.lambdify((y, u), F, "numpy")
+        # d/dy of u_i = law_i(y), for the variational equations: J = F_y + F_u_i (law_i)_y
+        self._Fu = {i: sp.lambdify((y, u), F.jacobian(u)[:, i], "numpy") for i in laws}
+        self._dlaw = {i: sp.lambdify((y,), sp.Matrix([e]).jacobian(y), "numpy")
+                      for i, e in laws.items()}
         self._J = sp.lambdify((y, u), F.jacobian(y), "numpy")
         self._phi = sp.lambdify((y,), sp.Matrix(sysm.switching_functions).xreplace(subs), "numpy")
         self._gphi = sp.lambdify((y,), sp.Matrix(sysm.switching_functions).xreplace(subs).jacobian(y),
@@ -66,9 +70,6 @@ class ScipyFlow:
         y = np.asarray(y0, float).copy()
         sigma = np.where(self.switching(y) >= 0, 1, -1)
         ncol = 0 if jacobian is None else jacobian.shape[1]
-        if ncol and self.special:
-            raise ValueError("variational equations with feedback (special) controls are not "
-                             "implemented in the reference flow")
         z = y if jacobian is None else np.concatenate([y, np.asarray(jacobian, float).ravel()])
         ny = self.ny
         t = 0.0
@@ -83,7 +84,11 @@ class ScipyFlow:
                 if ncol == 0:
                     return f
                 P = zz[ny:].reshape(ny, ncol)
-                return np.concatenate([f, (np.asarray(self._J(zz[:ny], u), float) @ P).ravel()])
+                J = np.asarray(self._J(zz[:ny], uu), float)
+                for i in self.special:
+                    J = J + np.outer(np.asarray(self._Fu[i](zz[:ny], uu), float).ravel(),
+                                     np.asarray(self._dlaw[i](zz[:ny]), float).ravel())
+                return np.concatenate([f, (J @ P).ravel()])
 
             events = []
             bang = [i for i in range(self.m) if i not in self.special]

@@ -209,6 +209,12 @@ def test_regularized_flow_against_solve_ivp(vehicle, reg_start):
         errors.append(float(np.max(np.abs(r.y - y_ref))))
     assert errors[1] < 2e-8 and errors[1] < errors[0]
     assert abs(fl.controls(r.y)[2] - ref.special[2](y_ref)) < 1e-8
+    # the variational equations through the law (F_y + F_u3 d law/dy) and the u2 saltation:
+    # d y(2) / d lambda(0), entries up to ~9e5, agree to 1e-8 relative
+    P0 = np.vstack([np.zeros((6, 6)), np.eye(6)])
+    J = fl(y0, 0.0, 2.0, jacobian=P0).jacobian
+    _, J_ref, _ = ref(y0, 2.0, P0)
+    assert np.max(np.abs(J - J_ref)) < 1e-8 * np.max(np.abs(J_ref))
 
 
 def test_regularized_shooting_jacobian_against_finite_differences(vehicle, reg_start):
