@@ -1273,10 +1273,9 @@ def load_run(out: str | Path) -> tuple[list[dict], dict | None]:
 def plot_path(records: list[dict], path: str | Path, title: str = "", changes: list[dict] | None = None
               ) -> Path:
     """t_f and the switching times of each control against the parameter (the paper's Fig. 6)."""
-    import matplotlib
+    from .plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if not records:
         raise ValueError("no points to plot")
@@ -1312,8 +1311,4 @@ def plot_path(records: list[dict], path: str | Path, title: str = "", changes: l
     ax2.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120)

@@ -12,6 +12,26 @@ if TYPE_CHECKING:
     from .integrate import HamiltonianFlow
 
 
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (figures go to files; no display is needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: str | Path, *, dpi: int = 110, rect: tuple | None = None) -> Path:
+    """Lay ``fig`` out (within ``rect`` if given, leaving room for a suptitle), write it to
+    ``path`` and close it; returns the path."""
+    fig.tight_layout(**({"rect": rect} if rect else {}))
+    out = Path(path)
+    fig.savefig(out, dpi=dpi)
+    pyplot().close(fig)
+    return out
+
+
 def _controls_on_grid(ext: Extremal, t: np.ndarray) -> np.ndarray:
     U = np.empty((len(t), len(ext.arcs[0].u)))
     for j, ti in enumerate(t):
@@ -22,10 +42,7 @@ def _controls_on_grid(ext: Extremal, t: np.ndarray) -> np.ndarray:
 
 def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoints: int = 3001) -> Path:
     """Controls, switching functions phi_i and the model's velocity-like states against time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from .extremal import trajectory
 
@@ -61,8 +78,4 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
         ax.set_xlabel("t")
     for j in range(len(show), m):
         axes[2, j].axis("off")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110)

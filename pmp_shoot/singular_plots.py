@@ -21,10 +21,9 @@ def _trajectory(model, member: Mapping, npoints: int):
 def plot_fig5(model, member: Mapping, path: str | Path, npoints: int = 20001) -> Path:
     """u2, u3, lambda5, lambda6, theta, Omega against t (the paper's Fig. 5), singular arcs
     shaded.  ``member`` is a stored regularized member (JSON line with parameters)."""
-    import matplotlib
+    from .plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fl, t, Y, U = _trajectory(model, member, npoints)
     fig, ax = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
@@ -42,21 +41,16 @@ def plot_fig5(model, member: Mapping, path: str | Path, npoints: int = 20001) ->
     fig.suptitle(f"I = {member['parameters'].get('I')}: regularized extremal, eps = {member['eps']:.2g}, "
                  f"t_f = {member['tf']:.10f}  (shaded: u3-singular arcs, order "
                  f"{member['singular_arcs'][0]['order'] if member['singular_arcs'] else '-'})")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_junction(model, members: Sequence[Mapping], t0: float, t1: float, path: str | Path,
                   npoints: int = 40001) -> Path:
     """u3 and s = phi3/(2 eps) (clipped) near one junction for several eps: the regularized
     chattering (bang pieces piling up before the singular arc as eps decreases)."""
-    import matplotlib
+    from .plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(len(members), 1, figsize=(11, 2.3 * len(members) + 0.6), sharex=True,
                            squeeze=False)
@@ -76,8 +70,4 @@ def plot_junction(model, members: Sequence[Mapping], t0: float, t1: float, path:
                fontsize=8)
     ax[-1, 0].set_xlabel("t")
     fig.suptitle("u3 near a bang-singular junction as eps -> 0 (shaded: singular arc)")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=110)

@@ -16,10 +16,9 @@ if TYPE_CHECKING:
 def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path) -> Path:
     """Top row: u_i on the grid (steps) and sigma_i (the multiplier estimate of phi_i, right
     axis), singular arcs shaded; bottom row: theta, Omega (or the last two states) and H_k."""
-    import matplotlib
+    from .plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from .models import get_model
 
@@ -64,8 +63,4 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
     ax.set_xlabel("t")
     for j in range(3, axes.shape[1]):
         axes[1, j].axis("off")
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=100)

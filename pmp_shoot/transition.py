@@ -397,10 +397,9 @@ def plot_sweep(records: list[dict], path: str | Path, *, param_label: str, title
                path_points: Sequence[tuple[float, float]] = ()) -> Path:
     """t_f (every solve; filled: the best at its value) and the watched control's structure
     (number of switches, singular arcs and their total length) against the parameter."""
-    import matplotlib
+    from .plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     if not records:
         raise ValueError("no records to plot")
@@ -467,11 +466,7 @@ def plot_sweep(records: list[dict], path: str | Path, *, param_label: str, title
     ax2.grid(alpha=0.3)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=120)
 
 
 def finite(v: Any) -> Any:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pmp_shoot.plotting import pyplot, save_figure
 from pmp_shoot.regularized_homotopy import read_rows, value_of
 
 
@@ -58,10 +59,7 @@ def main(argv=None) -> int:
         print(f"error: needs {hom}/path.jsonl (scripts/homotopy_inertia.py) and {reg} "
               "(scripts/regularized_sweep.py --param inertia)", file=sys.stderr)
         return 2
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     path = read_rows(hom / "path.jsonl")
     changes = json.loads((hom / "summary.json").read_text()).get("changes", []) \
@@ -138,12 +136,9 @@ def main(argv=None) -> int:
     ax[1].legend(fontsize=7, loc="lower right")
     ax[1].set_title("structure of u3 against I", fontsize=10)
     fig.suptitle("The paper's Fig. 6 from our runs: the homotopy in I, bang-bang and bang-singular")
-    fig.tight_layout()
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    print(f"figure: {out}")
+    print(f"figure: {save_figure(fig, out, dpi=110)}")
     return 0
 
 

@@ -57,6 +57,7 @@ import numpy as np
 
 from pmp_shoot.guess import shipped
 from pmp_shoot.models import get_model
+from pmp_shoot.plotting import pyplot, save_figure
 from pmp_shoot.regularization import (
     RegularizedShooting,
     adapted_fractions,
@@ -271,10 +272,7 @@ def figure(out: Path, param: str, runs) -> None:
     """t_f(singular branch) - t_f(bang-bang branch) against the parameter per eps, and the total
     interior length and the singular length (u3 ~ u3_sing) against it, one curve per (branch,
     eps)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     spec = PATHS[param]
     sym = spec["symbol"]
@@ -336,9 +334,7 @@ def figure(out: Path, param: str, runs) -> None:
     ax[2].legend(fontsize=7)
     fig.suptitle(f"Regularized extremals continued in {spec['label']}: the branches and their "
                  "u3 interior arcs")
-    fig.tight_layout()
-    fig.savefig(out / f"regularized_{param}.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / f"regularized_{param}.png", dpi=100)
 
 
 def profiles_figure(out: Path, param: str, model) -> Path | None:
@@ -347,10 +343,7 @@ def profiles_figure(out: Path, param: str, model) -> Path | None:
     curves coincide inside the bounds."""
     import re
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     sym = PATHS[param]["symbol"]
     found: dict[float, tuple[float, Path]] = {}
@@ -391,11 +384,7 @@ def profiles_figure(out: Path, param: str, model) -> Path | None:
     axes[-1, 0].set_xlabel("t")
     fig.suptitle(f"Regularized extremals along the homotopy in {PATHS[param]['label']}: u3 and the "
                  "singular feedback (singular arcs where they coincide)", fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 0.975))
-    target = out / f"profiles_{param}.png"
-    fig.savefig(target, dpi=90)
-    plt.close(fig)
-    return target
+    return save_figure(fig, out / f"profiles_{param}.png", dpi=90, rect=(0, 0, 1, 0.975))
 
 
 def main(argv=None) -> int:

@@ -254,10 +254,9 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
 
 def plot_regularized(rows: list[dict], png: Path, name: str, control: str, eps: float) -> Path:
     """t_f, the interior length and the singular pieces' length against the parameter."""
-    import matplotlib
+    from ..plotting import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from ..regularized_homotopy import value_of
 
@@ -276,7 +275,4 @@ def plot_regularized(rows: list[dict], png: Path, name: str, control: str, eps: 
         a.set_xlabel(name)
         a.grid(alpha=0.3)
     fig.suptitle(f"regularized homotopy in {name} (eps = {eps:.1e})")
-    fig.tight_layout()
-    fig.savefig(png, dpi=100)
-    plt.close(fig)
-    return png
+    return save_figure(fig, png, dpi=100)
