@@ -288,6 +288,53 @@ class StructureSweep:
         return out
 
 
+def add_sweep_arguments(ap, *, out: str, values: Sequence[float], width: float, steps: int) -> None:
+    """The command-line options shared by the transition scripts (scripts/transition_*.py)."""
+    ap.add_argument("--out", default=out)
+    ap.add_argument("--grid", type=int, default=1000)
+    ap.add_argument("--controls", choices=("cell", "nodal"), default="cell")
+    ap.add_argument("--values", default=",".join(f"{v:g}" for v in values))
+    ap.add_argument("--width", type=float, default=width, help="bracket width of the bisection")
+    ap.add_argument("--steps", type=int, default=steps)
+    ap.add_argument("--no-homotopy", action="store_true")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--verified", action="store_true",
+                    help="bracket on singular arcs that follow the singular feedback "
+                         "(bang_bang_verified) instead of the depth-and-length test")
+
+
+def sweep_from_arguments(model: ControlAffineModel, param: str, fixed: Mapping[str, float],
+                         args) -> StructureSweep:
+    """The `StructureSweep` of a transition script's options (`add_sweep_arguments`)."""
+    return StructureSweep(model, param, fixed, Path(args.out), grid=args.grid,
+                          controls=args.controls, min_cells=6, resume=args.resume,
+                          criterion="bang_bang_verified" if args.verified else "bang_bang")
+
+
+def direct_phase(sw: StructureSweep, values: Sequence[float], width: float, symbol: str, *,
+                 reverse: bool = False, paper: float | None = None
+                 ) -> tuple[dict | None, list[dict], dict]:
+    """The direct half of a transition script: the sweep (cold starts at every value), the
+    bracket, the grid check of its two ends (with `artefact_verdict`) and the printed report.
+    Returns (bracket record or None, best record per value, the summary's "direct" entry)."""
+    t0 = time.perf_counter()
+    sw.sweep(values, cold=True)
+    br = sw.bracket(values, width)
+    checks = sw.grid_check([br["bang_bang_side"], br["singular_side"]]) if br else []
+    for c in checks:
+        c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
+    seconds = time.perf_counter() - t0
+    best = best_records(sw, reverse=reverse)
+    report_direct(sw, best, br, checks, symbol, paper=paper)
+    summary = {"bracket": br["bracket"] if br else None, "estimate": br["estimate"] if br else None,
+               "bang_bang_side": br["bang_bang_record"] if br else None,
+               "singular_side": br["singular_record"] if br else None, "grid_check": checks,
+               "best": [{k: r[k] for k in ("value", "tf", "start", "bang_bang", "singular_arcs",
+                                           "singular_length", "sequences")} for r in best],
+               "seconds": seconds}
+    return br, best, summary
+
+
 def best_records(sw: StructureSweep, reverse: bool = False) -> list[dict]:
     """The best (smallest t_f) record at every value solved on the sweep's grid, in order."""
     values = sorted({r["value"] for r in sw.records if r["grid"] == sw.grid}, reverse=reverse)

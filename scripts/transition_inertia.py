@@ -26,13 +26,12 @@ from pathlib import Path
 
 from pmp_shoot.models import get_model
 from pmp_shoot.transition import (
-    StructureSweep,
-    artefact_verdict,
-    best_records,
+    add_sweep_arguments,
     continue_from_transcription,
+    direct_phase,
     finite,
     plot_sweep,
-    report_direct,
+    sweep_from_arguments,
 )
 
 VALUES = (2.0, 1.5, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.12)
@@ -40,47 +39,21 @@ VALUES = (2.0, 1.5, 1.0, 0.8, 0.6, 0.5, 0.4, 0.3, 0.25, 0.2, 0.15, 0.12)
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="out/transition_inertia")
-    ap.add_argument("--grid", type=int, default=1000)
-    ap.add_argument("--controls", choices=("cell", "nodal"), default="cell")
-    ap.add_argument("--values", default=",".join(f"{v:g}" for v in VALUES))
-    ap.add_argument("--width", type=float, default=0.01, help="bracket width of the bisection")
-    ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--no-homotopy", action="store_true")
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--verified", action="store_true",
-                    help="bracket on singular arcs that follow the singular feedback "
-                         "(bang_bang_verified) instead of the depth-and-length test")
+    add_sweep_arguments(ap, out="out/transition_inertia", values=VALUES, width=0.01, steps=40)
     args = ap.parse_args()
     out = Path(args.out)
     values = [float(v) for v in args.values.split(",")]
     t0 = time.perf_counter()
-    sw = StructureSweep(get_model("underwater_vehicle"), "I", {"b3": 1.0}, out, grid=args.grid,
-                        controls=args.controls, min_cells=6, resume=args.resume,
-                        criterion="bang_bang_verified" if args.verified else "bang_bang")
+    sw = sweep_from_arguments(get_model("underwater_vehicle"), "I", {"b3": 1.0}, args)
     print(f"sweep of transcriptions in I (|u_i| <= 1), N = {args.grid} ({args.controls})")
-    sw.sweep(values, cold=True)
-    br = sw.bracket(values, args.width)
-    checks = sw.grid_check([br["bang_bang_side"], br["singular_side"]]) if br else []
-    for c in checks:
-        c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
-    direct_s = time.perf_counter() - t0
-    best_all = best_records(sw, reverse=True)
-    report_direct(sw, best_all, br, checks, "I")
+    br, _, direct = direct_phase(sw, values, args.width, "I", reverse=True)
     hom = None
     if br and not args.no_homotopy:
         hom = continue_from_transcription(sw, out, br["bang_bang_side"], min(values), args.steps,
                                           args.resume)
     summary = finite({
         "schema": "pmp_shoot.transition_inertia/1", "b3": 1.0, "grid": args.grid,
-        "controls": args.controls,
-        "direct": {"bracket": br["bracket"] if br else None, "estimate": br["estimate"] if br else None,
-                   "bang_bang_side": br["bang_bang_record"] if br else None,
-                   "singular_side": br["singular_record"] if br else None, "grid_check": checks,
-                   "best": [{k: r[k] for k in ("value", "tf", "start", "bang_bang", "singular_arcs",
-                                               "singular_length", "sequences")} for r in best_all],
-                   "seconds": direct_s},
-        "indirect": hom})
+        "controls": args.controls, "direct": direct, "indirect": hom})
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / "inertia_transition.png",
                      param_label="I", bracket=br["bracket"] if br else None,

@@ -29,13 +29,12 @@ import numpy as np
 
 from pmp_shoot.models import get_model
 from pmp_shoot.transition import (
-    StructureSweep,
-    artefact_verdict,
-    best_records,
+    add_sweep_arguments,
     continue_from_transcription,
+    direct_phase,
     finite,
     plot_sweep,
-    report_direct,
+    sweep_from_arguments,
 )
 
 PAPER = 0.107
@@ -56,38 +55,21 @@ def onset_extrapolation(best: list[dict]) -> dict | None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="out/transition_u3_bound")
+    add_sweep_arguments(ap, out="out/transition_u3_bound", values=VALUES, width=0.0025, steps=60)
     ap.add_argument("--inertia", type=float, default=0.12)
-    ap.add_argument("--grid", type=int, default=1000)
-    ap.add_argument("--controls", choices=("cell", "nodal"), default="cell")
-    ap.add_argument("--values", default=",".join(f"{v:g}" for v in VALUES))
-    ap.add_argument("--width", type=float, default=0.0025, help="bracket width of the bisection")
     ap.add_argument("--to", type=float, default=0.2, help="the continuation raises b3 up to this")
-    ap.add_argument("--steps", type=int, default=60)
-    ap.add_argument("--no-homotopy", action="store_true")
-    ap.add_argument("--resume", action="store_true")
-    ap.add_argument("--verified", action="store_true",
-                    help="bracket on singular arcs that follow the singular feedback "
-                         "(bang_bang_verified) instead of the depth-and-length test")
     args = ap.parse_args()
     out = Path(args.out)
     values = [float(v) for v in args.values.split(",")]
     t0 = time.perf_counter()
-    sw = StructureSweep(get_model("underwater_vehicle"), "b3", {"I": args.inertia}, out,
-                        grid=args.grid, controls=args.controls, min_cells=6, resume=args.resume,
-                        criterion="bang_bang_verified" if args.verified else "bang_bang")
+    sw = sweep_from_arguments(get_model("underwater_vehicle"), "b3", {"I": args.inertia}, args)
     print(f"sweep of transcriptions in b3 at I = {args.inertia:g}, N = {args.grid} ({args.controls})")
-    sw.sweep(values, cold=True)
-    br = sw.bracket(values, args.width)
-    checks = sw.grid_check([br["bang_bang_side"], br["singular_side"]]) if br else []
-    for c in checks:
-        c["verdict"] = artefact_verdict(c["coarse"], c["fine"])
-    direct_s = time.perf_counter() - t0
-    best_all = best_records(sw)
+    br, best_all, direct = direct_phase(sw, values, args.width, "b3", paper=PAPER)
     ext = onset_extrapolation(best_all)
-    report_direct(sw, best_all, br, checks, "b3", paper=PAPER)
     if ext:
         print(f"  singular length -> 0 (linear, {len(ext['points'])} points): b3 = {ext['onset']:.5f}")
+    direct["within_0.005_of_paper"] = (abs(br["estimate"] - PAPER) <= 0.005) if br else None
+    direct["singular_length_extrapolation"] = ext
     hom = None
     if not args.no_homotopy:
         hom = continue_from_transcription(sw, out, values[0], args.to, args.steps, args.resume)
@@ -95,15 +77,7 @@ def main() -> None:
         "schema": "pmp_shoot.transition_u3_bound/1", "inertia": args.inertia, "grid": args.grid,
         "controls": args.controls, "paper_transition": PAPER,
         "small_bound": values[0], "small_bound_record": sw.best(values[0])[0],
-        "direct": {"bracket": br["bracket"] if br else None, "estimate": br["estimate"] if br else None,
-                   "within_0.005_of_paper": (abs(br["estimate"] - PAPER) <= 0.005) if br else None,
-                   "bang_bang_side": br["bang_bang_record"] if br else None,
-                   "singular_side": br["singular_record"] if br else None,
-                   "grid_check": checks, "singular_length_extrapolation": ext,
-                   "best": [{k: r[k] for k in ("value", "tf", "start", "bang_bang", "singular_arcs",
-                                               "singular_length", "sequences")} for r in best_all],
-                   "seconds": direct_s},
-        "indirect": hom})
+        "direct": direct, "indirect": hom})
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / "u3_bound_transition.png",
                      param_label="b3 (|u3| <= b3)", bracket=br["bracket"] if br else None,
