@@ -70,3 +70,16 @@ def parameter_overrides(args: argparse.Namespace, attr: str = "param") -> dict[s
         except ValueError:
             raise InputError(f"{flag} {k}: expected a number, got '{v}'") from None
     return out
+
+
+def start_file(args: argparse.Namespace, model, shipped_name: str, what: str = "guess"):
+    """The start file of a run: ``--guess`` if given, else the file ``shipped_name`` shipped for
+    the underwater vehicle; a one-line InputError for another model without ``--guess``."""
+    from ..cli import InputError
+    from ..guess import shipped
+
+    if args.guess:
+        return args.guess
+    if model.name == "underwater_vehicle":
+        return shipped(shipped_name)
+    raise InputError(f"model {model.name} has no shipped {what}: give --guess FILE")

@@ -6,7 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
-from . import finite_float, parameter_overrides, positive_float, positive_int
+from . import finite_float, parameter_overrides, positive_float, positive_int, start_file
 
 
 def add_parser(sub) -> None:
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
     from ..continuation import ResumeError, load_run, plot_path, read_path, run_homotopy
-    from ..guess import load_guess, shipped
+    from ..guess import load_guess
     from ..integrate import HamiltonianFlow
     from ..models import get_model
     from ..shooting import ShootingFunction, solve
@@ -78,12 +78,7 @@ def run(args: argparse.Namespace) -> int:
         return run_regularized(args, model, name, overrides, out)
     if args.eps is not None or args.profiles:
         raise InputError("--eps and --profiles need --regularized CONTROL")
-    if args.guess:
-        guess = load_guess(args.guess, model.n)
-    elif model.name == "underwater_vehicle":
-        guess = load_guess(shipped("underwater_I2_paper.json"), model.n)
-    else:
-        raise InputError(f"model {model.name} has no shipped guess: give --guess FILE")
+    guess = load_guess(start_file(args, model, "underwater_I2_paper.json"), model.n)
     params = {model.canonical(k): v for k, v in guess.parameters.items()}
     params.update(overrides)
     params[name] = args.start
@@ -141,7 +136,6 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
     import numpy as np
 
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
-    from ..guess import shipped
     from ..regularization import (
         RegularizedShooting,
         continue_eps,
@@ -164,12 +158,8 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
     if args.regularized not in model.controls:
         raise InputError(f"model {model.name} has no control '{args.regularized}' "
                          f"(controls: {', '.join(model.controls)})")
-    if args.guess:
-        member = read_member(args.guess, model.n)
-    elif model.name == "underwater_vehicle":
-        member = read_member(shipped("underwater_I012_regularized.json"), model.n)
-    else:
-        raise InputError(f"model {model.name} has no shipped regularized member: give --guess FILE")
+    member = read_member(start_file(args, model, "underwater_I012_regularized.json",
+                                    "regularized member"), model.n)
     params = {model.canonical(k): float(v) for k, v in member["parameters"].items() if k != "eps"}
     params = model.parameter_values(params)
     for k, v in overrides.items():

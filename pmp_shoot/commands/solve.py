@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from . import add_model_options, parameter_overrides, positive_int
+from . import add_model_options, parameter_overrides, positive_int, start_file
 
 
 def add_parser(sub) -> None:
@@ -96,7 +96,7 @@ def print_extremal(ext, out=sys.stdout) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
-    from ..guess import load_guess, shipped
+    from ..guess import load_guess
     from ..integrate import HamiltonianFlow
     from ..models import get_model
     from ..pipeline import solve_from_guess
@@ -115,12 +115,7 @@ def run(args: argparse.Namespace) -> int:
         from .transcribe import run_from_transcription
 
         return run_from_transcription(args, model, overrides)
-    if args.guess:
-        guess = load_guess(args.guess, model.n)
-    elif model.name == "underwater_vehicle":
-        guess = load_guess(shipped("underwater_I2_paper.json"), model.n)
-    else:
-        raise InputError(f"model {model.name} has no shipped guess: give --guess FILE")
+    guess = load_guess(start_file(args, model, "underwater_I2_paper.json"), model.n)
     if guess.model and guess.model != model.name:
         raise InputError(f"guess is for model '{guess.model}', not '{model.name}'")
     params = dict(guess.parameters)
