@@ -752,6 +752,25 @@ def eps_sequence(eps_start: float, eps_min: float, per_decade: int = 4) -> list[
     return [eps_start * 10.0 ** (-j / per_decade) for j in range(k + 1)]
 
 
+def reach_eps(shoot: RegularizedShooting, z: np.ndarray, eps: float, *,
+              log: Callable[[str], None] | None = None) -> tuple[RegularizedShooting, np.ndarray]:
+    """A solved member (``shoot``, ``z``) continued down to ``eps`` by `continue_eps` along
+    `eps_sequence` (ending exactly at ``eps``), nodes refined by `default_nodes`, no measurement.
+    The member itself if ``eps`` is not below its own; RuntimeError (one line) if the
+    continuation stops."""
+    eps0 = shoot.flow.eps
+    if not eps < eps0 * (1 - 1e-12):
+        return shoot, z
+    seq = [e for e in eps_sequence(eps0, eps) if e > eps * (1 + 1e-9)] + [float(eps)]
+    steps = continue_eps(shoot.flow, z, shoot.fractions, seq, nodes_for=default_nodes,
+                         measure_every=False, log=log)
+    last = steps[-1]
+    if not last.report.converged:
+        raise RuntimeError(f"the eps continuation stopped at eps = {last.eps:.3g}: "
+                           f"{last.report.reason}")
+    return last.shoot, last.z
+
+
 def default_nodes(eps: float, base: int = 20, eps_ref: float = 1e-2) -> int:
     """Shooting segments for eps: the closed loop on a regularized singular arc grows like
     exp((|B|/(2 eps))^(1/4) t), so the segment length must shrink like eps^(1/4)."""

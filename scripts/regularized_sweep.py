@@ -13,7 +13,7 @@ the interior arcs every --adapt-every steps and before halving a failed step; st
 --min-step):
   --branch singular (default): from the bang-singular end -- I = 0.12, b3 = 1 -- starting from the
     shipped eps = 1e-2 member (data/underwater_I012_regularized.json) continued down to eps
-    (`continue_eps`, `default_nodes`), toward I = 2 (inertia) or toward b3 = 0.08 (u3_bound);
+    (`regularization.reach_eps`), toward I = 2 (inertia) or toward b3 = 0.08 (u3_bound);
   --branch bangbang: from the bang-bang end, next to a shipped bang-bang extremal (its nodes as the
     guess): I = 2 (data/underwater_I2_best.json) downward, or b3 = 0.08 at I = 0.12
     (data/underwater_I012_b008_best.json) upward.
@@ -61,9 +61,8 @@ from pmp_shoot.plotting import pyplot, save_figure
 from pmp_shoot.regularization import (
     RegularizedShooting,
     adapted_fractions,
-    continue_eps,
     default_nodes,
-    eps_sequence,
+    reach_eps,
     sparse_newton,
     start_from,
 )
@@ -127,15 +126,9 @@ def start_member(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.
     if f.is_file():
         return start_from(flow, json.loads(f.read_text()))
     ship = json.loads(shipped("underwater_I012_regularized.json").read_text())
-    sh, z = start_from(flow, ship)
-    seq = [e for e in eps_sequence(ship["parameters"]["eps"], eps) if e >= eps * (1 - 1e-9)]
-    steps = continue_eps(flow, z, sh.fractions, seq, nodes_for=default_nodes, measure_every=False,
-                         log=say)
-    last = steps[-1]
-    if not last.report.converged:
-        raise RuntimeError(f"eps continuation at I = 0.12 stopped at eps = {last.eps:.3g}")
-    f.write_text(member_json(last.shoot, last.z, eps, dict(BASE)))
-    return last.shoot, last.z
+    sh, z = reach_eps(*start_from(flow, ship), eps, log=say)      # RuntimeError: reported
+    f.write_text(member_json(sh, z, eps, dict(BASE)))
+    return sh, z
 
 
 def start_bangbang(path: Path1D, out: Path, say) -> tuple[RegularizedShooting, np.ndarray]:

@@ -136,13 +136,7 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
     import numpy as np
 
     from ..cli import EXIT_NOT_CONVERGED, EXIT_OK, InputError
-    from ..regularization import (
-        RegularizedShooting,
-        continue_eps,
-        default_nodes,
-        eps_sequence,
-        start_from,
-    )
+    from ..regularization import RegularizedShooting, reach_eps, start_from
     from ..regularized_homotopy import (
         HomotopyOptions,
         RegularizedPath,
@@ -193,20 +187,11 @@ def run_regularized(args: argparse.Namespace, model, name: str, overrides: dict,
     path = RegularizedPath.build(model, args.regularized, name, {**params, "eps": member["eps"]})
     start = None
     if not resume:
-        sh, z = start_from(path.flow, member)
-        if eps < member["eps"] * (1 - 1e-12):
-            seq = [e for e in eps_sequence(member["eps"], eps) if e >= eps * (1 - 1e-9)]
-            if abs(seq[-1] / eps - 1) > 1e-9:
-                seq.append(eps)
-            steps = continue_eps(path.flow, z, sh.fractions, seq, nodes_for=default_nodes,
-                                 measure_every=False, log=say)
-            last = steps[-1]
-            if not last.report.converged:
-                print(f"not converged: the eps continuation at the start stopped at eps = "
-                      f"{last.eps:.3g}: {last.report.reason}")
-                return EXIT_NOT_CONVERGED
-            sh, z = last.shoot, last.z
-        start = (sh, z)
+        try:
+            start = reach_eps(*start_from(path.flow, member), eps, log=say)
+        except RuntimeError as exc:
+            print(f"not converged at the start: {exc}")
+            return EXIT_NOT_CONVERGED
     path = RegularizedPath(path.flow.with_eps(eps), name)
     span = abs(args.target - args.start)
     opts = HomotopyOptions(step=span / args.steps, min_step=min(1e-4, span / args.steps / 100),
