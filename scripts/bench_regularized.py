@@ -23,6 +23,7 @@ import platform
 import time
 
 import numpy as np
+from bench_shooting import best_of  # scripts/ is on sys.path when a script runs
 
 from pmp_shoot.guess import shipped
 from pmp_shoot.models import get_model
@@ -30,17 +31,6 @@ from pmp_shoot.reference import ScipyFlow
 from pmp_shoot.regularization import RegularizedShooting, sparse_newton, start_from
 from pmp_shoot.regularized_homotopy import HomotopyOptions, RegularizedPath, measure_member
 from pmp_shoot.singular import regularized_law, regularized_model
-
-
-def best_of(fn, repeat: int, number: int = 1) -> float:
-    """Best CPU time per call (process time: robust to other load on a shared 2-core machine)."""
-    times = []
-    for _ in range(repeat):
-        t = time.process_time()
-        for _ in range(number):
-            fn()
-        times.append((time.process_time() - t) / number)
-    return min(times)
 
 
 def main() -> None:
