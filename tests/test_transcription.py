@@ -321,17 +321,11 @@ def test_transcribe_json_and_plot(capsys, tmp_path):
     assert tr.grid == 50 and tr.tf == pytest.approx(d["tf"])
 
 
-def test_shipped_faster_extremal_is_admissible_and_faster():
-    """Independent check (scipy, the paper's equations typed from Section II): the bang-bang
-    control of data/underwater_I2_best.json steers w0 to wf in t_f < Table 1's t_f."""
+def _vehicle_endpoint(arcs, inertia: float, m1: float = 13.2, m3: float = 25.6) -> np.ndarray:
+    """w(t_f) from w0 = (0, 1, 0, 0, 0, 0) under piecewise-constant controls ``arcs`` ((t0, t1, u)
+    triples), integrated by scipy with the paper's Section II equations typed in here -- not the
+    sympy model, not the numba kernels: the independent admissibility check."""
     from scipy.integrate import solve_ivp
-
-    from pmp_shoot.guess import load_guess, shipped
-
-    path = shipped("underwater_I2_best.json")
-    d = json.loads(path.read_text())
-    assert load_guess(path, 6).tf == d["tf"]
-    m1, m3, inertia = 13.2, 25.6, 2.0
 
     def f(t, w, u):
         x, z, th, v1, v3, om = w
@@ -340,10 +334,22 @@ def test_shipped_faster_extremal_is_admissible_and_faster():
                 v1 * v3 * (m3 - m1) / inertia + u[2] / inertia]
 
     w = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
-    for a in d["arcs"]:
-        assert all(abs(v) == 1.0 for v in a["u"])
-        w = solve_ivp(f, (a["t0"], a["t1"]), w, args=(a["u"],), method="DOP853", rtol=1e-13,
-                      atol=1e-14).y[:, -1]
+    for t0, t1, u in arcs:
+        if t1 > t0:
+            w = solve_ivp(f, (t0, t1), w, args=(u,), method="DOP853", rtol=1e-13, atol=1e-14).y[:, -1]
+    return w
+
+
+def test_shipped_faster_extremal_is_admissible_and_faster():
+    """Independent check (scipy, the paper's equations typed from Section II): the bang-bang
+    control of data/underwater_I2_best.json steers w0 to wf in t_f < Table 1's t_f."""
+    from pmp_shoot.guess import load_guess, shipped
+
+    path = shipped("underwater_I2_best.json")
+    d = json.loads(path.read_text())
+    assert load_guess(path, 6).tf == d["tf"]
+    assert all(abs(v) == 1.0 for a in d["arcs"] for v in a["u"])
+    w = _vehicle_endpoint([(a["t0"], a["t1"], a["u"]) for a in d["arcs"]], inertia=2.0)
     assert np.max(np.abs(w - [2.0, 1.0, 0.0, 0.0, 0.0, 0.0])) < 1e-8
     assert d["tf"] < 9.6362182028 - 8e-3 and d["converged"]
 
@@ -470,8 +476,6 @@ def test_nodal_start_finds_faster_bang_bang_extremal_u3_bound_008(vehicle):
     extremal with t_f = 9.74139 (u2 6 switches, u3 5 with u1 and u3 together at t_f/2), faster
     than the 12-arc one of the cell pipeline's 4 starts (9.7597927661).  Independent check: the
     bang arcs integrated by scipy with the paper's equations typed in reach w_f."""
-    from scipy.integrate import solve_ivp
-
     from pmp_shoot.warmstart import solve_from_transcription
 
     ws = solve_from_transcription(vehicle, {"I": 0.12, "b3": 0.08}, grids=[100, 200], starts=2,
@@ -482,19 +486,8 @@ def test_nodal_start_finds_faster_bang_bang_extremal_u3_bound_008(vehicle):
     assert ext.maximum_condition < 1e-9
     assert ext.tf < 9.7597927661 - 0.01
     assert abs(ws.transcription.tf - ext.tf) < 2 * ws.transcription.h
-    m1, m3, inertia = 13.2, 25.6, 0.12
-
-    def f(t, w, u):
-        x, z, th, v1, v3, om = w
-        return [np.cos(th) * v1 + np.sin(th) * v3, np.cos(th) * v3 - np.sin(th) * v1, om,
-                -v3 * om * m3 / m1 + u[0] / m1, v1 * om * m1 / m3 + u[1] / m3,
-                v1 * v3 * (m3 - m1) / inertia + u[2] / inertia]
-
-    w = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
     for a in ext.arcs:
         assert [abs(v) for v in a.u] == pytest.approx([1.0, 1.0, 0.08])
-        if a.t1 > a.t0:
-            w = solve_ivp(f, (a.t0, a.t1), w, args=(a.u,), method="DOP853", rtol=1e-13,
-                          atol=1e-14).y[:, -1]
+    w = _vehicle_endpoint([(a.t0, a.t1, a.u) for a in ext.arcs], inertia=0.12)
     # measured 3e-8: the terminal state's sensitivity to the switching times is ~1e7
     assert np.max(np.abs(w - [2.0, 1.0, 0.0, 0.0, 0.0, 0.0])) < 1e-6
