@@ -44,6 +44,7 @@ from .extremal import Extremal, build_extremal
 from .hamiltonian import _body, compile_system
 from .integrate import HamiltonianFlow
 from .model import ControlAffineModel
+from .shooting import NewtonReport
 
 STATUS_NEGATIVE_DURATION = 5
 _SWEEP_STATUS = {0: "ok", 2: "step size too small", 3: "too many steps",
@@ -671,22 +672,10 @@ class SwitchingTimeFunction:
         return (res, Jm) if jacobian else res
 
 
-@dataclass
-class SwitchingTimeReport:
-    converged: bool
-    reason: str
-    z: np.ndarray
-    residual_norm: float
-    history: list[float]
-    iterations: int
-    condition_number: float
-    seconds: float
-
-
 def switching_time_shooting(flow: HamiltonianFlow, costate0: Sequence[float],
                             events: Sequence[SwitchEvent], tf: float,
                             sigma0: Sequence[int], *, tol: float = 1e-11,
-                            max_iter: int = 30) -> tuple[Extremal | None, SwitchingTimeReport]:
+                            max_iter: int = 30) -> tuple[Extremal | None, NewtonReport]:
     """Newton on (lambda(0), switching times, t_f) for a known bang-bang structure.
 
     ``events`` are the switches (control, time guess) in any order; ``sigma0`` the control signs
@@ -695,8 +684,14 @@ def switching_time_shooting(flow: HamiltonianFlow, costate0: Sequence[float],
     reported result (the Extremal is still returned, with converged False).
     """
     start = time.perf_counter()
-    fun = SwitchingTimeFunction(flow, np.asarray(sigma0, dtype=np.int64),
+    stf = SwitchingTimeFunction(flow, np.asarray(sigma0, dtype=np.int64),
                                 np.array([e.control for e in events], dtype=np.int64))
+    calls = [0]
+
+    def fun(x):
+        calls[0] += 1
+        return stf(x)
+
     z = np.concatenate([np.asarray(costate0, float), [e.t for e in events], [float(tf)]])
     history: list[float] = []
     reason = ""
@@ -704,8 +699,8 @@ def switching_time_shooting(flow: HamiltonianFlow, costate0: Sequence[float],
     try:
         r, Jm = fun(z)
     except ArcError as exc:
-        rep = SwitchingTimeReport(False, f"not defined at the guess: {exc}", z, float("inf"), [], 0,
-                                  cond, time.perf_counter() - start)
+        rep = NewtonReport(False, f"not defined at the guess: {exc}", z, float("inf"), [], 0,
+                           calls[0], cond, time.perf_counter() - start)
         return None, rep
     history.append(float(np.linalg.norm(r)))
     it = 0
@@ -738,24 +733,17 @@ def switching_time_shooting(flow: HamiltonianFlow, costate0: Sequence[float],
     converged = best <= tol
     reason = (f"converged: |S| = {best:.2e} <= {tol:.0e}" if converged
               else f"not converged: |S| = {best:.2e} ({reason or 'iteration limit'})")
-    rep = SwitchingTimeReport(converged, reason, z, best, history, it, cond,
-                              time.perf_counter() - start)
+    rep = NewtonReport(converged, reason, z, best, history, it, calls[0], cond,
+                       time.perf_counter() - start)
     n = flow.n
-
-    class _R:  # the fields build_extremal reads
-        pass
-
-    nr = _R()
-    nr.converged, nr.reason, nr.residual_norm, nr.history = converged, reason, best, history
-    nr.iterations, nr.condition_number, nr.seconds = it, cond, rep.seconds
-    ext = build_extremal(flow, z[:n], float(z[-1]), nr, method="switching-time", nodes=1)
+    ext = build_extremal(flow, z[:n], float(z[-1]), rep, method="switching-time", nodes=1)
     ext.extra["switching_time_unknowns"] = [{"control": flow.model.controls[int(c)], "t": float(t)}
-                                            for c, t in zip(fun.controls, z[n:-1])]
+                                            for c, t in zip(stf.controls, z[n:-1])]
     return ext, rep
 
 
 def refine_switching_times(flow: HamiltonianFlow, ext: Extremal, *, tol: float = 1e-11,
-                           max_iter: int = 30) -> tuple[Extremal | None, SwitchingTimeReport]:
+                           max_iter: int = 30) -> tuple[Extremal | None, NewtonReport]:
     """Switching-time shooting from a bang-bang Extremal's structure, costates and times.
 
     The default refinement step once a structure is known (from a transcription or an earlier
