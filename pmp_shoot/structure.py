@@ -43,6 +43,7 @@ the switching-function estimate at t_j.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -221,8 +222,8 @@ def _sigma_zero(t_mid: np.ndarray, sigma: np.ndarray, ta: float, tb: float, sign
 def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np.ndarray | None,
                    *, name: str = "u", bound_tol: float = 1e-3, min_singular: float | None = None,
                    refine: bool = True, singular_depth: float = 0.1,
-                   feedback: np.ndarray | None = None, feedback_tol: float = 0.1
-                   ) -> ControlStructure:
+                   feedback: np.ndarray | Callable[[], np.ndarray | None] | None = None,
+                   feedback_tol: float = 0.1) -> ControlStructure:
     """Arcs of one control from its grid values ``u`` (N,) on the grid ``t`` (N+1,).
 
     Args:
@@ -235,10 +236,11 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
             count as that bound (see the module docstring).  0 restores the length-only test.
         sigma: the switching-function estimate on the cells (N,), or None.
         refine: move switching times to the zero of the interpolated sigma in their window.
-        feedback: the singular feedback u_sing(w, lambda) at the same points as ``u`` (N,), or
-            None; each singular arc then gets ``feedback_rms``, the rms of (u - u_sing) in
-            half-widths on its central half, and the arcs within ``feedback_tol`` are listed by
-            `ControlStructure.verified_singular_arcs`.
+        feedback: the singular feedback u_sing(w, lambda) at the same points as ``u`` (N,), a
+            function returning it (called only if there is a singular arc; None from it: no
+            test), or None; each singular arc then gets ``feedback_rms``, the rms of (u - u_sing)
+            in half-widths on its central half, and the arcs within ``feedback_tol`` are listed
+            by `ControlStructure.verified_singular_arcs`.
     """
     t = np.asarray(t, float)
     u = np.asarray(u, float)
@@ -345,6 +347,8 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
             first["t1"], first["b"], first["src1"] = last["t1"], last["b"], last["src1"]
             first["interruptions"] = first.get("interruptions", 0) + 1 + last.get("interruptions", 0)
     out = merged
+    if callable(feedback):
+        feedback = feedback() if any(it["kind"] == "singular" for it in out) else None
     arcs = []
     for it in out:
         arc = ControlArc(it["kind"], float(it["t0"]), float(it["t1"]), cells=it["b"] - it["a"],
@@ -367,7 +371,8 @@ def detect_control(t: np.ndarray, u: np.ndarray, lo: float, hi: float, sigma: np
 
 def detect_structure(tr: Transcription, *, bound_tol: float = 1e-3,
                      min_singular: float | None = None, refine: bool = True,
-                     singular_depth: float = 0.1, feedback: dict[str, np.ndarray] | None = None,
+                     singular_depth: float = 0.1,
+                     feedback: Mapping[str, np.ndarray | Callable[[], np.ndarray | None]] | None = None,
                      feedback_tol: float = 0.1) -> Structure:
     """The arcs of every control of a transcription (see `detect_control`, whose singular-arc
     test needs interior values deeper than ``singular_depth`` half-widths from the bounds);
@@ -406,19 +411,21 @@ def transcription_feedback(tr: Transcription, control: str) -> np.ndarray:
 
 
 def detect_structure_checked(tr: Transcription, feedback_tol: float = 0.1, **kw) -> Structure:
-    """`detect_structure`, then, for every control with singular arcs whose singular arc the
-    model admits (`pmp_shoot.singular.analyze`), again with its singular feedback: the arcs carry
-    ``feedback_rms`` and `ControlStructure.verified_singular_arcs` lists those that follow it."""
+    """`detect_structure` with the singular-feedback test for every control that has singular
+    arcs and whose singular arc the model admits (`pmp_shoot.singular.analyze`; the feedback is
+    computed only for those): the arcs carry ``feedback_rms`` and
+    `ControlStructure.verified_singular_arcs` lists those that follow it."""
+    from .models import get_model
     from .singular import SingularArcError
 
-    st = detect_structure(tr, **kw)
-    feedback = {}
-    for c in st.controls:
-        if c.singular_arcs:
+    def provider(name: str) -> Callable[[], np.ndarray | None]:
+        def feedback() -> np.ndarray | None:
             try:
-                feedback[c.name] = transcription_feedback(tr, c.name)
+                return transcription_feedback(tr, name)
             except SingularArcError:
-                continue
-    if not feedback:
-        return st
-    return detect_structure(tr, feedback=feedback, feedback_tol=feedback_tol, **kw)
+                return None
+        return feedback
+
+    names = get_model(tr.model).controls
+    return detect_structure(tr, feedback={n: provider(n) for n in names},
+                            feedback_tol=feedback_tol, **kw)
