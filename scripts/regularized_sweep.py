@@ -70,17 +70,12 @@ from pmp_shoot.regularized_homotopy import (
     SCHEMA,
     HomotopyOptions,
     RegularizedPath,
-    edge,
     follow,
-    measure_member,
     member_json,
     read_rows,
-    runs_below,
     summarize,
     value_of,
 )
-
-__all__ = ["edge", "measure_member", "runs_below", "value_of"]   # used by the tests
 
 # The two homotopies of the paper: the model parameter, its bang-singular and bang-bang ends (the
 # singular member at I = 0.12, b3 = 1 is the start of both singular branches), the shipped

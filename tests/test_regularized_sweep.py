@@ -1,4 +1,5 @@
-"""scripts/regularized_sweep.py: the interval detector and one continuation step in I and in b3."""
+"""pmp_shoot.regularized_homotopy and scripts/regularized_sweep.py: the interval detector, the
+edges, one continuation step in I and in b3, the kept members, kill and resume."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pmp_shoot import regularized_homotopy as rh
 from pmp_shoot.guess import shipped
 from pmp_shoot.models import get_model
 from pmp_shoot.regularization import RegularizedFlow, RegularizedShooting, sparse_newton, start_from
@@ -23,7 +25,7 @@ def test_runs_below_keeps_long_runs_only():
     a = np.ones_like(t)
     a[10:31] = 0.2          # 0.10 .. 0.30: kept
     a[50:52] = 0.2          # 0.01 long: dropped
-    runs = sweep.runs_below(t, a, 0.9, 0.05)
+    runs = rh.runs_below(t, a, 0.9, 0.05)
     assert len(runs) == 1
     assert abs(runs[0][0] - 0.10) < 1e-12 and abs(runs[0][1] - 0.30) < 1e-12
 
@@ -60,8 +62,8 @@ def test_one_step_in_the_u3_bound_keeps_u3_inside_the_new_bound():
 
 
 def test_value_of_reads_old_and_new_lines():
-    assert sweep.value_of({"I": 0.5}) == 0.5
-    assert sweep.value_of({"param": "b3", "value": 0.107, "b3": 0.107}) == 0.107
+    assert rh.value_of({"I": 0.5}) == 0.5
+    assert rh.value_of({"param": "b3", "value": 0.107, "b3": 0.107}) == 0.107
 
 
 def test_edge_brackets_the_last_member_with_pieces_toward_the_bang_bang_end():
@@ -70,23 +72,19 @@ def test_edge_brackets_the_last_member_with_pieces_toward_the_bang_bang_end():
     rows = [{"param": "b3", "value": v, "singular_pieces_count": c, "singular_pieces_length": L}
             for v, c, L in ((0.2, 2, 0.4), (0.18, 2, 0.3), (0.17, 2, 0.2), (0.16, 2, 0.1),
                             (0.155, 0, 0.0), (0.12, 0, 0.0))]
-    bracket, zero = sweep.edge(rows, -1.0, "singular_pieces_count", "singular_pieces_length")
+    bracket, zero = rh.edge(rows, -1.0, "singular_pieces_count", "singular_pieces_length")
     assert bracket == [0.16, 0.155]
     assert abs(zero - 0.15) < 1e-9
     # inertia: the bang-bang end is the large I; a growing length has no zero
     rows = [{"I": v, "interior_count": 1, "longest_interior": L} for v, L in ((0.5, 0.1), (0.6, 0.2))]
-    assert sweep.edge(rows, 1.0, "interior_count", "longest_interior") == ([0.6, None], None)
+    assert rh.edge(rows, 1.0, "interior_count", "longest_interior") == ([0.6, None], None)
 
 
 _DATA = Path(__file__).resolve().parent / "data"
 
 
 def _settings(**kw):
-    from types import SimpleNamespace
-
-    base = {"npoints": 8001, "depth": 0.9, "min_length": 0.03, "agree": 0.05}
-    base.update(kw)
-    return SimpleNamespace(**base)
+    return rh.HomotopyOptions(**kw)
 
 
 def test_the_last_singular_arcs_in_the_u3_bound_homotopy():
@@ -105,7 +103,7 @@ def test_the_last_singular_arcs_in_the_u3_bound_homotopy():
         assert rep.converged, rep.reason
         tf = float(rep.z[sh.flow.n])
         assert abs(tf - member["tf"]) < 1e-8
-        m = sweep.measure_member(sh, rep.z, _settings())
+        m = rh.measure_member(sh, rep.z, _settings())
         assert m["hamiltonian_drift"] < 1e-9
         found[b3] = (tf, m)
     tf, m = found[0.155]
@@ -137,20 +135,20 @@ def test_a_killed_sweep_resumes_to_the_same_lines(tmp_path):
 
     full = tmp_path / "full"
     assert _run(full).wait(timeout=600) == 0
-    want = sweep.read_rows(full / "sweep_eps1e-02.jsonl")
-    assert len(want) >= 10 and abs(sweep.value_of(want[-1]) - 0.7) < 1e-12
+    want = rh.read_rows(full / "sweep_eps1e-02.jsonl")
+    assert len(want) >= 10 and abs(rh.value_of(want[-1]) - 0.7) < 1e-12
 
     cut = tmp_path / "cut"
     proc = _run(cut)
     lines = cut / "sweep_eps1e-02.jsonl"
     t0 = time.time()
     while time.time() - t0 < 300:
-        if lines.is_file() and len(sweep.read_rows(lines)) >= 4:
+        if lines.is_file() and len(rh.read_rows(lines)) >= 4:
             break
         time.sleep(0.05)
     proc.kill()
     proc.wait()
-    got = sweep.read_rows(lines)
+    got = rh.read_rows(lines)
     assert 4 <= len(got) < len(want), "the run was not interrupted midway"
     with open(lines, "a") as fh:
         fh.write('{"schema": "pmp_shoot.regularized_sw')          # a torn last line
@@ -160,6 +158,6 @@ def test_a_killed_sweep_resumes_to_the_same_lines(tmp_path):
     said, _ = resumed.communicate(timeout=600)
     assert resumed.returncode == 0
     assert "resuming at b3 = " in said and "lines)" in said     # went on, did not start over
-    got = sweep.read_rows(lines)
+    got = rh.read_rows(lines)
     assert [r["value"] for r in got] == [r["value"] for r in want]
     assert max(abs(a["tf"] - b["tf"]) for a, b in zip(got, want)) < 1e-9
