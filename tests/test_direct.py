@@ -377,3 +377,25 @@ def test_transcription_route_from_a_rough_guess():
     ext = warm_start_from_guess(HamiltonianFlow(pr, kw), SimpleNamespace(costate0=[0.7, 1.4], tf=2.6), grid=60)
     assert ext.converged and ext.tf == pytest.approx(ref["tf"], abs=1e-9)
     assert np.array(ext.costate0) == pytest.approx(ref["costate0"], abs=1e-9)
+
+
+@pytest.mark.skipif(not __import__("os").path.exists("/proc/self/maps") or "OPENBLAS_NUM_THREADS" in __import__("os").environ,
+                    reason="needs /proc/self/maps and no OPENBLAS_NUM_THREADS")
+def test_the_openblas_copy_mumps_uses_runs_on_one_thread():
+    """casadi's wheel ships its OpenBLAS as three separate files; the thread limit must reach the
+    copy mapped into the process (setting it on another copy left MUMPS spinning two threads)."""
+    import ctypes
+    from pathlib import Path
+
+    import casadi as ca
+
+    from pmp_shoot.direct.nlp import solve_grid
+
+    pr = load_problem("double_integrator")
+    assert solve_grid(pr, pr.parameter_values(), 20, controls="nodal").success
+    maps = {line.split()[-1] for line in Path("/proc/self/maps").read_text().splitlines() if "/" in line}
+    loaded = [p for p in sorted(Path(ca.__file__).parent.glob("libcasadi-tp-openblas.so*")) if str(p) in maps]
+    if not loaded:
+        pytest.skip("this casadi build does not map a bundled OpenBLAS")
+    for p in loaded:
+        assert ctypes.CDLL(str(p)).openblas_get_num_threads() == 1, p.name

@@ -44,16 +44,30 @@ _BLAS: dict[str, bool] = {}
 def limit_blas_threads(ca: Any) -> None:
     """Put casadi's bundled OpenBLAS (MUMPS's BLAS) on one thread, unless OPENBLAS_NUM_THREADS is
     set: on the KKT systems of a transcription its threads only spin (the vehicle at I = 0.12,
-    N = 10^4: 69 s of system time and 140 % CPU for the same 160 s of user time)."""
+    N = 2000: 2 s instead of 29 s of system time, 28.6 s instead of 34.1 s wall; N = 10^4, the
+    default chain: 11 s instead of 79 s of system time).
+
+    The wheel ships the library as three separate files (``.so``, ``.so.0``, ``.so.0.3``, not
+    symlinks), each its own instance once loaded: the call must reach the copy MUMPS is linked
+    to, so it goes to every copy already mapped into the process (called after the IPOPT plugin
+    is loaded), and to the soname copy ``.so.0`` if none is.
+    """
     if _BLAS or "OPENBLAS_NUM_THREADS" in os.environ:
         return
-    _BLAS["done"] = True
-    for path in sorted(Path(ca.__file__).parent.glob("libcasadi-tp-openblas.so*")):
+    folder = Path(ca.__file__).parent
+    try:
+        mapped = {line.split()[-1] for line in Path("/proc/self/maps").read_text().splitlines() if "/" in line}
+    except OSError:
+        mapped = set()
+    copies = sorted(folder.glob("libcasadi-tp-openblas.so*"))
+    loaded = [p for p in copies if str(p) in mapped or str(p.resolve()) in mapped] or \
+        [p for p in copies if p.name.endswith(".so.0")]
+    for path in loaded:
         try:
             ctypes.CDLL(str(path)).openblas_set_num_threads(1)
         except (OSError, AttributeError):
             continue
-        return
+        _BLAS["done"] = True
 
 
 def step_bounds(problem: Problem, steps: str = "auto") -> str:
