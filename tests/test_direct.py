@@ -10,6 +10,7 @@ produced earlier.
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -379,7 +380,7 @@ def test_transcription_route_from_a_rough_guess():
     assert np.array(ext.costate0) == pytest.approx(ref["costate0"], abs=1e-9)
 
 
-@pytest.mark.skipif(not __import__("os").path.exists("/proc/self/maps") or "OPENBLAS_NUM_THREADS" in __import__("os").environ,
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps") or "OPENBLAS_NUM_THREADS" in os.environ,
                     reason="needs /proc/self/maps and no OPENBLAS_NUM_THREADS")
 def test_the_openblas_copy_mumps_uses_runs_on_one_thread():
     """casadi's wheel ships its OpenBLAS as three separate files; the thread limit must reach the
@@ -399,3 +400,55 @@ def test_the_openblas_copy_mumps_uses_runs_on_one_thread():
         pytest.skip("this casadi build does not map a bundled OpenBLAS")
     for p in loaded:
         assert ctypes.CDLL(str(p)).openblas_get_num_threads() == 1, p.name
+
+
+def _manifold_problem():
+    """A Bolza problem with a nonlinear terminal manifold, a Mayer cost and a one-sided bound:
+    x1' = x2, x2' = -sin(x1) + u, u <= 1, J = x1(t_f)^2 x2(t_f) + int (u^2 + x1 x2^2) dt, t_f = 2,
+    x(0) = (0.3, 0), x1(t_f)^2 + x2(t_f)^2 = 0.25."""
+    import sympy as sp
+
+    from pmp_shoot import Control, Problem, free
+
+    x1, x2, u = sp.symbols("x1 x2 u", real=True)
+    return Problem(name="manifold_bolza", states=(x1, x2), controls=(Control(u, None, 1.0),),
+                   dynamics=(x2, -sp.sin(x1) + u), lagrange=u ** 2 + x1 * x2 ** 2, mayer=x1 ** 2 * x2,
+                   final_time=2.0, initial=(0.3, 0.0), final=(free, free),
+                   terminal_manifold=(x1 ** 2 + x2 ** 2 - 0.25,))
+
+
+@pytest.mark.parametrize("case", ["vehicle-nodal", "vehicle-cell", "lunar-nodal", "manifold-nodal", "manifold-cell",
+                                  "double_integrator-cell"])
+def test_cell_by_cell_derivatives_equal_casadis(case):
+    """The Hessian of the Lagrangian and the constraint Jacobian assembled cell by cell
+    (`pmp_shoot.direct.kkt`) against casadi's own derivatives of the same NLP expressions, entry
+    by entry at a random point with random multipliers: free and fixed t_f, cell and nodal
+    controls, constant and state-dependent running costs, a Mayer cost, a terminal manifold, the
+    smoothing term."""
+    import casadi as ca
+
+    from pmp_shoot.direct.nlp import heun_nlp
+
+    name, controls = case.rsplit("-", 1)
+    pr = {"vehicle": lambda: load_problem("underwater_vehicle"), "lunar": lambda: load_problem("lunar_landing"),
+          "manifold": _manifold_problem, "double_integrator": lambda: load_problem("double_integrator")}[name]()
+    values = pr.parameter_values({"I": 0.12} if name == "vehicle" else None)
+    nlp = heun_nlp(heun_functions(pr, values), pr.numeric(values), 7, controls, smoothing=1e-3)
+    rng = np.random.default_rng(5)
+    nx, ng = nlp.x.size1(), nlp.g.size1()
+    assert (nx, ng) == (nlp.layout.nx, nlp.layout.ng)
+    xv, lg, lf = rng.normal(size=nx), rng.normal(size=ng), 0.7
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", ng)
+    ref_h = ca.Function("h", [nlp.x, lam_f, lam_g],
+                        [ca.triu(ca.hessian(lam_f * nlp.objective + ca.dot(lam_g, nlp.g), nlp.x)[0])])
+    ref_j = ca.Function("j", [nlp.x], [nlp.g, ca.jacobian(nlp.g, nlp.x)])
+    H = ca.densify(nlp.hessian()(xv, [], lf, lg)).full()
+    H_ref = ca.densify(ref_h(xv, lf, lg)).full()
+    g, J = (ca.densify(v).full() for v in nlp.jacobian()(xv, []))
+    g_ref, J_ref = (ca.densify(v).full() for v in ref_j(xv))
+    assert np.abs(H_ref).max() > 0 and np.abs(J_ref).max() > 0
+    assert np.allclose(H, H_ref, rtol=1e-12, atol=1e-12 * np.abs(H_ref).max())
+    assert np.allclose(J, J_ref, rtol=1e-12, atol=1e-13)
+    assert np.array_equal(g, g_ref)
+    if name == "manifold":
+        assert nlp.layout.r == 1 and np.abs(J_ref[-1, :]).sum() > 0

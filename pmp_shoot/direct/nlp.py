@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -36,8 +37,10 @@ from ..problem.statement import Problem
 from .costates import costate_estimates
 from .data import InitialGuess, Transcription, generic_guess, interpolate_guess
 from .heun import HeunFunctions, heun_functions, scheme_offset
+from .kkt import Layout, constraint_jacobian, lagrangian_hessian
 
 STEP_BOUNDS = ("auto", "all", "first")
+DERIVATIVES = ("cells", "casadi")
 _BLAS: dict[str, bool] = {}
 
 
@@ -169,39 +172,49 @@ def _bounds(problem: Problem, data, N: int, nU: int, tf_max: float | None, which
     return np.concatenate(parts_lo), np.concatenate(parts_hi)
 
 
-def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: InitialGuess | None = None, *,
-               tol: float = 1e-9, max_iter: int = 3000, progress: int = 0, stream: TextIO | None = None,
-               ipopt_options: Mapping[str, Any] | None = None, smoothing: float = 0.0, warm_mu: float = 1e-7,
-               tf_max: float | None = None, controls: str = "cell", functions: HeunFunctions | None = None,
-               steps: str = "auto") -> Transcription:
-    """Solve the Heun NLP (module docstring) on a grid of N = ``grid`` cells by IPOPT.
+@dataclass
+class HeunNLP:
+    """The Heun NLP of one grid as casadi MX expressions (module docstring): the variables ``x``
+    (vertcat of the symbols ``X``, ``U`` and, free t_f, the steps ``H``), the ``objective`` (the
+    ``cost`` plus the smoothing term), the constraints ``g``; ``layout`` says where everything
+    lives, ``weights`` are the smoothing term's c_i (None without it)."""
 
-    ``guess``: the initial point (default `generic_guess`; carried to this grid if its shapes
-    differ).  ``controls``: "cell" or "nodal" (`pmp_shoot.direct.heun`).  ``progress`` > 0 prints
-    a line every that many IPOPT iterations.  ``functions``: the problem's `HeunFunctions` at
-    ``values`` (built if not given).  ``steps``: which steps h_k carry the bounds (`step_bounds`).
-    The result's ``history`` has this one solve.
-    """
+    fns: HeunFunctions
+    layout: Layout
+    x: Any
+    X: Any
+    U: Any
+    H: Any
+    cost: Any
+    objective: Any
+    g: Any
+    weights: np.ndarray | None
+    h_fixed: float | None
+
+    def hessian(self) -> Any:
+        """IPOPT's ``hess_lag``, assembled cell by cell (`pmp_shoot.direct.kkt`)."""
+        return lagrangian_hessian(self.fns, self.layout, self.x, self.X, self.U, self.H,
+                                  smoothing_weights=self.weights, h_fixed=self.h_fixed)
+
+    def jacobian(self) -> Any:
+        """IPOPT's ``jac_g``, assembled cell by cell (`pmp_shoot.direct.kkt`)."""
+        return constraint_jacobian(self.fns, self.layout, self.x, self.X, self.U, self.H, self.g,
+                                   h_fixed=self.h_fixed)
+
+
+def heun_nlp(fns: HeunFunctions, data: Any, grid: int, controls: str, smoothing: float = 0.0) -> HeunNLP:
+    """The Heun NLP on ``grid`` cells for the problem of ``fns`` with numeric data ``data``
+    (`Problem.numeric`): ``controls`` "cell" or "nodal", the ``smoothing`` weight (>= 0)."""
     import casadi as ca  # optional heavy dependency: only the direct method needs it
 
     nodal = scheme_offset(controls)
-    if int(grid) < 1:
-        raise InputError(f"grid must be >= 1 cell, got {grid}")
-    if not (smoothing >= 0 and np.isfinite(smoothing)):
-        raise InputError(f"smoothing must be a number >= 0, got {smoothing}")
-    setup_start = time.perf_counter()
-    n, m, N = problem.n, problem.m, int(grid)
-    data = problem.numeric(values)
+    n, m, N = fns.n, fns.m, int(grid)
     nU = N + nodal
-    tf_free = bool(problem.tf_free)
-    if guess is None:
-        guess = generic_guess(problem, values, N, controls=controls)
-    if guess.states.shape != (N + 1, n) or guess.controls.shape != (nU, m):
-        guess = interpolate_guess(guess, N, controls=controls)
-    fns = functions or heun_functions(problem, values)
+    tf_free = bool(np.isnan(data.tf))
     step = fns.stepper(controls).map(N)
     X = ca.MX.sym("X", n, N + 1)
     U = ca.MX.sym("U", m, nU)
+    Hs = None
     if tf_free:
         Hs = ca.MX.sym("h", 1, N)
         hrow = Hs
@@ -215,16 +228,56 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
     running = ca.sum2(ell) if const is None else (tf_expr if const == 1.0 else const * tf_expr)
     cost = running + fns.mayer(X[:, -1])
     objective = cost
+    weights = None
     if smoothing > 0 and nU > 1:
         widths = np.where(np.isfinite(data.hi - data.lo), data.hi - data.lo, 1.0)
+        weights = smoothing / widths ** 2
         dU = U[:, 1:] - U[:, :-1]
-        objective = cost + smoothing * ca.sum2(ca.sum1(dU * dU * ca.repmat(ca.DM(1.0 / widths ** 2), 1, nU - 1)))
-    parts = [ca.vec(X), ca.vec(U)] + ([ca.vec(Hs)] if tf_free else [])
-    x = ca.vertcat(*parts)
+        objective = cost + ca.sum2(ca.sum1(dU * dU * ca.repmat(ca.DM(weights), 1, nU - 1)))
+    x = ca.vertcat(*([ca.vec(X), ca.vec(U)] + ([ca.vec(Hs)] if tf_free else [])))
     cons = [ca.vec(defects)] + ([ca.vec(Hs[:, 1:] - Hs[:, :-1])] if tf_free and N > 1 else [])
     if fns.r:
         cons.append(fns.manifold(X[:, -1]))
-    g = ca.vertcat(*cons)
+    return HeunNLP(fns, Layout(n, m, N, nodal, tf_free, fns.r), x, X, U, Hs, cost, objective, ca.vertcat(*cons),
+                   weights, None if tf_free else float(data.tf) / N)
+
+
+def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: InitialGuess | None = None, *,
+               tol: float = 1e-9, max_iter: int = 3000, progress: int = 0, stream: TextIO | None = None,
+               ipopt_options: Mapping[str, Any] | None = None, smoothing: float = 0.0, warm_mu: float = 1e-7,
+               tf_max: float | None = None, controls: str = "cell", functions: HeunFunctions | None = None,
+               steps: str = "auto", derivatives: str = "cells") -> Transcription:
+    """Solve the Heun NLP (module docstring) on a grid of N = ``grid`` cells by IPOPT.
+
+    ``guess``: the initial point (default `generic_guess`; carried to this grid if its shapes
+    differ).  ``controls``: "cell" or "nodal" (`pmp_shoot.direct.heun`).  ``progress`` > 0 prints
+    a line every that many IPOPT iterations.  ``functions``: the problem's `HeunFunctions` at
+    ``values`` (built if not given).  ``steps``: which steps h_k carry the bounds (`step_bounds`).
+    ``derivatives``: "cells" (the Hessian of the Lagrangian and the constraint Jacobian assembled
+    cell by cell, `pmp_shoot.direct.kkt`) or "casadi" (casadi's own, 3-5 times slower to evaluate;
+    the same matrices).  The result's ``history`` has this one solve.
+    """
+    import casadi as ca  # optional heavy dependency: only the direct method needs it
+
+    nodal = scheme_offset(controls)
+    if int(grid) < 1:
+        raise InputError(f"grid must be >= 1 cell, got {grid}")
+    if derivatives not in DERIVATIVES:
+        raise InputError(f"derivatives must be one of {DERIVATIVES}, got {derivatives!r}")
+    if not (smoothing >= 0 and np.isfinite(smoothing)):
+        raise InputError(f"smoothing must be a number >= 0, got {smoothing}")
+    setup_start = time.perf_counter()
+    n, m, N = problem.n, problem.m, int(grid)
+    data = problem.numeric(values)
+    nU = N + nodal
+    tf_free = bool(problem.tf_free)
+    if guess is None:
+        guess = generic_guess(problem, values, N, controls=controls)
+    if guess.states.shape != (N + 1, n) or guess.controls.shape != (nU, m):
+        guess = interpolate_guess(guess, N, controls=controls)
+    fns = functions or heun_functions(problem, values)
+    nlp = heun_nlp(fns, data, N, controls, smoothing)
+    x, g, objective = nlp.x, nlp.g, nlp.objective
     lbx, ubx = _bounds(problem, data, N, nU, tf_max, step_bounds(problem, steps))
     X_init = np.array(guess.states, float).T
     fixed0, fixedf = ~np.isnan(data.x0), ~np.isnan(data.xf)
@@ -260,10 +313,12 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
         tf_slice = slice(nx - N, nx) if tf_free else None
         opts["iteration_callback"] = _Progress(f"N={N}", int(progress), stream or sys.stderr, tf_slice).make(
             nx, g.size1())
+    if derivatives == "cells":
+        opts["hess_lag"], opts["jac_g"] = nlp.hessian(), nlp.jacobian()
     opts.update(dict(ipopt_options or {}))
     solver = ca.nlpsol("transcription", "ipopt", {"x": x, "f": objective, "g": g}, opts)
     limit_blas_threads(ca)
-    cost_fn = ca.Function("cost", [x], [cost])
+    cost_fn = ca.Function("cost", [x], [nlp.cost])
     start = time.perf_counter()
     sol = solver(**args)
     seconds = time.perf_counter() - start
