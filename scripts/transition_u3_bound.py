@@ -81,7 +81,8 @@ def main() -> None:
                       "controls": args.controls, "paper_transition": PAPER, "small_bound": values[0],
                       "small_bound_record": sw.best(values[0])[0], "direct": direct, "indirect": hom})
     write_json(out / "summary.json", summary)
-    png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / FIGURE, param_label="b3 (|u3| <= b3)",
+    png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / FIGURE,
+                     param_label="$b_3$ ($|u_3| \\leq b_3$)",
                      bracket=br["bracket"] if br else None, reference=PAPER,
                      path_points=(hom or {}).get("path") or (), title=f"I = {args.inertia:g}: structure against "
                                                                        "the u3 bound")

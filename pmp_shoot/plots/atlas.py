@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from .figures import pyplot, save_figure
+from .figures import pyplot, save_figure, tex
 
 _FAILED = "#e6e6e6"
 _CHATTER = "#8e5cb8"
@@ -114,7 +114,7 @@ def plot_atlas(records: Sequence[Mapping[str, Any]], grid: Any, path: str | Path
     axes_values = [list(a.values) for a in grid.axes]
     two = len(names) == 2
     colours = _colours(records, plt)
-    quantity, qlabel = ("tf", "t_f") if tf_free else ("cost", "cost")
+    quantity, qlabel = ("tf", "$t_f$") if tf_free else ("cost", "cost")
     if two:
         fig, ax = plt.subplots(figsize=(11.5, 7.8))
         top = None
@@ -226,7 +226,7 @@ def plot_atlas(records: Sequence[Mapping[str, Any]], grid: Any, path: str | Path
             ax.axhline(value, **style)
         else:
             continue
-        handles.append(Line2D([], [], **style, label=label or f"{name} = {value:g}"))
+        handles.append(Line2D([], [], **style, label=label or f"{tex(name)} = {value:g}"))
     for values, label in points:
         if two and all(n in values for n in names) and inside_x(values[names[0]]) and inside_y(values[names[1]]):
             ax.plot([values[names[0]]], [values[names[1]]], marker="*", ms=14, color="#2ca02c", mec="black",
@@ -265,9 +265,9 @@ def plot_atlas(records: Sequence[Mapping[str, Any]], grid: Any, path: str | Path
               title_fontsize=7.5)
     ax.set_xlim(ex.min(), ex.max())
     ax.set_ylim(ey.min(), ey.max())
-    ax.set_xlabel(names[0])
+    ax.set_xlabel(tex(names[0]))
     if two:
-        ax.set_ylabel(names[1])
+        ax.set_ylabel(tex(names[1]))
     fig.suptitle(title or "atlas", fontsize=11)
     return save_figure(fig, path, dpi=130, rect=(0, 0, 1, 0.97))
 

@@ -8,7 +8,6 @@ Labels are math text built from the problem's own names (theta -> $\\theta$, u3 
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -18,21 +17,7 @@ from ..shooting.assembly import ArcMode
 from ..shooting.formulations import Segment
 from ..solution.extremal import Extremal
 from ..solution.measure import trajectory
-from .figures import pyplot, save_figure
-
-_GREEK = {"alpha", "beta", "gamma", "delta", "epsilon", "theta", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma",
-          "tau", "phi", "psi", "omega", "Omega", "Theta", "Lambda", "Phi", "Psi", "Gamma", "Delta"}
-
-
-def tex(name: str) -> str:
-    """Math text for a symbol name: ``theta`` -> ``$\\theta$``, ``u3`` -> ``$u_{3}$``, ``lambda4`` ->
-    ``$\\lambda_{4}$``, ``x_f`` -> ``$x_{f}$``."""
-    m = re.fullmatch(r"([A-Za-z]+?)(?:_(\w+)|(\d+))?", name)
-    if not m:
-        return name
-    base, sub = m.group(1), m.group(2) or m.group(3)
-    base = "\\" + base if base in _GREEK else base
-    return f"${base}_{{{sub}}}$" if sub else f"${base}$"
+from .figures import pyplot, save_figure, tex
 
 
 def _segments(ext: Extremal, flow: HamiltonianFlow) -> list[Segment]:
@@ -82,7 +67,7 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
         ax2 = axes[1, j]
         ax2.plot(t, g["phi"][:, j], lw=1.2, color="C3")
         ax2.axhline(0.0, color="0.5", lw=0.8)
-        ax2.set_title(f"switching function $\\varphi = \\partial H/\\partial {tex(pr.control_names[j])[1:-1]}$")
+        ax2.set_title(f"switching function $\\varphi_{{{j + 1}}} = \\partial H/\\partial {tex(pr.control_names[j])[1:-1]}$")
         ax2.set_xlabel("$t$")
     for j in range(m, axes.shape[1]):
         axes[0, j].axis("off")
@@ -111,6 +96,7 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
                       width=0.006, color="C1")
         ax.plot(Y[0, ix], Y[0, iz], "o", color="C2", label="start")
         ax.plot(Y[-1, ix], Y[-1, iz], "s", color="C3", label="end")
+        ax.margins(0.08)                            # the end markers and heading arrows inside the frame
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel(tex(names[ix]))
         ax.set_ylabel(tex(names[iz]))

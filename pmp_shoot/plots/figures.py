@@ -1,7 +1,8 @@
-"""The one figure tail: a non-interactive matplotlib, and an atomic save."""
+"""The one figure tail: a non-interactive matplotlib, an atomic save, and math-text labels."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from ..io import atomic_output
@@ -28,3 +29,27 @@ def save_figure(fig, path: str | Path, *, dpi: int = 110, rect: tuple | None = N
         fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     return Path(path)
+
+
+_GREEK = {"alpha", "beta", "gamma", "delta", "theta", "lambda", "mu", "nu", "xi", "pi", "rho", "sigma",
+          "tau", "psi", "omega", "Omega", "Theta", "Lambda", "Phi", "Psi", "Gamma", "Delta"}
+_ALIASES = {"phi": "\\varphi", "eps": "\\varepsilon", "epsilon": "\\varepsilon"}
+
+
+def _math(name: str) -> str | None:
+    m = re.fullmatch(r"([A-Za-z]+?)(?:_(\w+)|(\d+))?", name)
+    if not m:
+        return None
+    base, sub = m.group(1), m.group(2) or m.group(3)
+    base = _ALIASES.get(base) or ("\\" + base if base in _GREEK else base)
+    if sub and not sub.isdigit():
+        sub = _math(sub) or sub
+    return f"{base}_{{{sub}}}" if sub else base
+
+
+def tex(name: str) -> str:
+    """Math text for a symbol name: ``theta`` -> ``$\\theta$``, ``u3`` -> ``$u_{3}$``, ``lambda4`` ->
+    ``$\\lambda_{4}$``, ``t_f`` -> ``$t_{f}$``, ``phi_u3`` -> ``$\\varphi_{u_{3}}$``, ``eps`` ->
+    ``$\\varepsilon$``; a name that is not a symbol is returned as it is."""
+    inner = _math(name)
+    return f"${inner}$" if inner else name

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .figures import pyplot, save_figure
+from .figures import pyplot, save_figure, tex
 
 
 def _points(lines: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
@@ -33,7 +33,7 @@ def plot_path(lines: Sequence[Mapping[str, Any]], path: str | Path, title: str =
     name = pts[0].get("parameter", "p")
     p = np.array([ln["value"] for ln in pts], float)
     free = any((ln.get("extremal") or {}).get("tf_free", True) for ln in pts[:1])
-    key, label = ("tf", "t_f") if free and pts[0].get("tf") is not None else ("cost", "cost")
+    key, label = ("tf", "$t_f$") if free and pts[0].get("tf") is not None else ("cost", "cost")
     y = np.array([np.nan if ln.get(key) is None else ln[key] for ln in pts], float)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8.5, 9), sharex=True, gridspec_kw={"height_ratios": [1, 2.2]})
     ax1.plot(p, y, "-", color="k", lw=1.2)
@@ -45,27 +45,27 @@ def plot_path(lines: Sequence[Mapping[str, Any]], path: str | Path, title: str =
         for k, n in enumerate(switching):
             xs = [ln["value"] for ln in pts for _ in (ln.get("switching_times") or {}).get(n, [])]
             ts = [t for ln in pts for t in (ln.get("switching_times") or {}).get(n, [])]
-            ax2.scatter(xs, ts, s=8, color=f"C{k}", marker="so."[k % 3], label=f"switching times of {n}",
+            ax2.scatter(xs, ts, s=8, color=f"C{k}", marker="so."[k % 3], label=f"switching times of {tex(n)}",
                         linewidths=0)
         if key == "tf":
-            ax2.plot(p, y, "-", color="k", lw=0.8, label="t_f")
-        ax2.set_ylabel("t")
+            ax2.plot(p, y, "-", color="k", lw=0.8, label="$t_f$")
+        ax2.set_ylabel("$t$")
     else:
         lam = np.array([ln.get("costate0") or [np.nan] for ln in pts], float)
         for j in range(lam.shape[1]):
-            ax2.plot(p, lam[:, j], "-", lw=1.0, label=f"lambda_{j + 1}(0)")
-        ax2.set_ylabel("lambda(0)")
+            ax2.plot(p, lam[:, j], "-", lw=1.0, label=f"$\\lambda_{{{j + 1}}}(0)$")
+        ax2.set_ylabel("$\\lambda(0)$")
     for e in events if events is not None else [e for ln in lines for e in ln.get("events") or []]:
         if e.get("transient") or e.get("value") is None:
             continue
         if e.get("kind") == "fold":
             ax1.axvline(e["value"], color="C3", lw=0.8, ls=":")
-            ax1.annotate(f"fold {name} = {e['value']:.8g}", (e["value"], np.nanmax(y)), fontsize=8, color="C3",
+            ax1.annotate(f"fold {tex(name)} = {e['value']:.8g}", (e["value"], np.nanmax(y)), fontsize=8, color="C3",
                          ha="right", va="top")
         else:
             for ax in (ax1, ax2):
                 ax.axvline(e["value"], color="0.6", lw=0.7, ls="--")
-    ax2.set_xlabel(name)
+    ax2.set_xlabel(tex(name))
     ax2.legend(loc="best", fontsize=8, markerscale=2)
     ax2.grid(alpha=0.3)
     if title:
@@ -83,16 +83,16 @@ def plot_flags(lines: Sequence[Mapping[str, Any]], path: str | Path, control: st
     x = [ln["value"] for ln in pts]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     ax[0].plot(x, [ln.get("tf") for ln in pts], ".-", ms=3)
-    ax[0].set_ylabel("t_f")
-    ax[1].plot(x, [ln.get("interior_length", np.nan) for ln in pts], ".-", ms=3, label=f"{control} interior")
+    ax[0].set_ylabel("$t_f$")
+    ax[1].plot(x, [ln.get("interior_length", np.nan) for ln in pts], ".-", ms=3, label=f"{tex(control)} interior")
     ax[1].plot(x, [ln.get("singular_pieces_length", np.nan) for ln in pts], ".-", ms=3,
-               label=f"{control} = {control}_sing (singular pieces)")
+               label=f"{tex(control)} = {tex(control + '_sing')} (singular pieces)")
     ax[1].set_ylabel("total length")
     ax[1].legend(fontsize=8)
     for a in ax:
-        a.set_xlabel(name)
+        a.set_xlabel(tex(name))
         a.grid(alpha=0.3)
-    fig.suptitle(f"regularized homotopy in {name} (eps = {eps:.1e})")
+    fig.suptitle(f"regularized homotopy in {tex(name)} ($\\varepsilon$ = {eps:.1e})")
     return save_figure(fig, path, dpi=100)
 
 
@@ -126,7 +126,7 @@ def plot_fig6(path: Sequence[Mapping[str, Any]], changes: Sequence[Mapping[str, 
     x_s = np.array([value_of(r) for r in sing])
     tf_s = np.array([r["tf"] for r in sing])
     ax_tf.plot(I_bb, tf_bb, "-", color="C0", lw=2, label="bang-bang branch from Table 1 (continuation)")
-    ax_tf.plot(x_s, tf_s, "--", color="C1", lw=1.5, label="regularized branch from I = 0.12")
+    ax_tf.plot(x_s, tf_s, "--", color="C1", lw=1.5, label="regularized branch from $I$ = 0.12")
 
     def ref(v):
         return np.interp(v, x_s, tf_s)
@@ -137,14 +137,14 @@ def plot_fig6(path: Sequence[Mapping[str, Any]], changes: Sequence[Mapping[str, 
         x16 = np.array([value_of(r) for r in bb16])
         tf16 = np.array([r["tf"] for r in bb16])
         ax_tf.plot(x16, tf16, ":", color="C2", lw=1.5,
-                   label="regularized branch from the 16-arc I = 2 extremal")
+                   label="regularized branch from the 16-arc $I$ = 2 extremal")
         ax_d.plot(x16, tf16 - ref(x16), ":", color="C2", lw=1.5)
-    ax_tf.set_ylabel("t_f")
+    ax_tf.set_ylabel("$t_f$")
     ax_tf.legend(fontsize=7, loc="lower right")
-    ax_tf.set_title("minimum time against the inertia (|u_i| <= 1)", fontsize=10)
-    ax_d.set_ylabel("t_f - t_f(branch from I = 0.12)")
+    ax_tf.set_title("minimum time against the inertia ($|u_i| \\leq 1$)", fontsize=10)
+    ax_d.set_ylabel("$t_f - t_f$(branch from $I$ = 0.12)")
     ax_d.set_ylim(-1.2e-2, 2e-3)
-    ax_d.set_xlabel("I")
+    ax_d.set_xlabel("$I$")
     for axis in (ax_tf, ax_d):
         axis.grid(alpha=0.3)
         axis.set_xlim(0.1, 2.02)
@@ -161,9 +161,10 @@ def plot_fig6(path: Sequence[Mapping[str, Any]], changes: Sequence[Mapping[str, 
             ax[1].plot([v, v], [t0, t1], "-", color="0.6", lw=0.8)
         for t0, t1 in r.get("singular_pieces", []):
             ax[1].plot([v, v], [t0, t1], "-", color="C3", lw=2.2)
-    ax[1].plot([], [], ".", color="C0", label="u3 switching times, bang-bang branch")
-    ax[1].plot([], [], "-", color="C3", lw=2.2, label="u3 singular pieces (u3 = u3_sing), regularized")
-    ax[1].plot([], [], "-", color="0.6", lw=0.8, label="u3 interior, fast switching only, regularized")
+    ax[1].plot([], [], ".", color="C0", label="$u_3$ switching times, bang-bang branch")
+    ax[1].plot([], [], "-", color="C3", lw=2.2,
+               label="$u_3$ singular pieces ($u_3 = u_{3,\\mathrm{sing}}$), regularized")
+    ax[1].plot([], [], "-", color="0.6", lw=0.8, label="$u_3$ interior, fast switching only, regularized")
     for c in changes:
         if c.get("transient"):
             continue
@@ -174,14 +175,14 @@ def plot_fig6(path: Sequence[Mapping[str, Any]], changes: Sequence[Mapping[str, 
         lo = finest["singular_pieces_bracket"][0]
         hi = finest.get("singular_pieces_length_zero_linear") or lo
         ax[1].axvspan(min(lo, hi), max(lo, hi), color="C3", alpha=0.12,
-                      label=f"I*: last singular pieces {lo:.4f}, length -> 0 at {hi:.4f} "
-                            f"(eps = {finest['eps']:.1e})")
-    ax[1].set_xlabel("I")
-    ax[1].set_ylabel("t")
+                      label=f"$I^*$: last singular pieces {lo:.4f}, length $\\to$ 0 at {hi:.4f} "
+                            f"($\\varepsilon$ = {finest['eps']:.1e})")
+    ax[1].set_xlabel("$I$")
+    ax[1].set_ylabel("$t$")
     ax[1].set_xlim(0.1, 2.02)
     ax[1].grid(alpha=0.3)
     ax[1].legend(fontsize=7, loc="lower right")
-    ax[1].set_title("structure of u3 against I", fontsize=10)
-    fig.suptitle("The paper's Fig. 6 from our runs: the homotopy in I, bang-bang and bang-singular")
+    ax[1].set_title("structure of $u_3$ against $I$", fontsize=10)
+    fig.suptitle("The paper's Fig. 6 from our runs: the homotopy in $I$, bang-bang and bang-singular")
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     return save_figure(fig, out, dpi=110)

@@ -11,7 +11,7 @@ import numpy as np
 from ..flow.flow import HamiltonianFlow
 from ..singular.members import Sample, sample
 from ..singular.records import member_parameters, member_shooting
-from .figures import pyplot, save_figure
+from .figures import pyplot, save_figure, tex
 
 #: the paper's Fig. 5 (I = 0.12): u2, u3, lambda5, lambda6, theta, Omega
 FIG5_PANELS = ("u2", "u3", "lambda5", "lambda6", "theta", "Omega")
@@ -51,18 +51,19 @@ def plot_member(problem, member: Mapping, path: str | Path, panels: Sequence[str
         v = _series(problem, smp, name)
         a.plot(smp.t, v, lw=1.0)
         a.axhline(0.0, color="k", lw=0.5)
-        a.set_title(name)
+        a.set_title(tex(name))
+        a.set_ylabel(tex(name))
         for arc in member["singular_arcs"]:
             a.axvspan(arc["t0"], arc["t1"], color="C2", alpha=0.12, lw=0)
     for a in ax.ravel()[len(names):]:
         a.set_visible(False)
     for a in ax[-1]:
-        a.set_xlabel("t")
+        a.set_xlabel("$t$")
     order = member["singular_arcs"][0]["order"] if member["singular_arcs"] else "-"
     shown = ", ".join(f"{k} = {v:g}" for k, v in member_parameters(member).items()
                       if v != problem.defaults.get(k))
-    fig.suptitle(f"{problem.name} ({shown or 'defaults'}): regularized extremal, eps = {member['eps']:.2g}, "
-                 f"t_f = {member['tf']:.10f}  (shaded: {problem.control_names[i]}-singular arcs, order {order})")
+    fig.suptitle(f"{problem.name} ({shown or 'defaults'}): regularized extremal, $\\varepsilon$ = {member['eps']:.2g}, "
+                 f"$t_f$ = {member['tf']:.10f}  (shaded: {tex(problem.control_names[i])}-singular arcs, order {order})")
     return save_figure(fig, path, dpi=110, rect=(0, 0, 1, 0.96))
 
 
@@ -76,10 +77,10 @@ def plot_junction(problem, members: Sequence[Mapping], t0: float, t1: float, pat
         fl, smp, i = member_sample(problem, mem, npoints)
         mask = (smp.t >= t0) & (smp.t <= t1)
         lo, hi = float(fl.lo[i]), float(fl.hi[i])
-        a.plot(smp.t[mask], smp.U[mask, i], lw=0.9, label=problem.control_names[i])
+        a.plot(smp.t[mask], smp.U[mask, i], lw=0.9, label=tex(problem.control_names[i]))
         pad = 0.15 * (hi - lo)
         a.set_ylim(lo - pad, hi + pad)
-        a.set_ylabel(f"eps={mem['eps']:.1e}")
+        a.set_ylabel(f"{tex(problem.control_names[i])}, $\\varepsilon$ = {mem['eps']:.1e}", fontsize=9)
         for arc in mem["singular_arcs"]:
             if arc["t1"] > t0 and arc["t0"] < t1:
                 a.axvspan(max(arc["t0"], t0), min(arc["t1"], t1), color="C2", alpha=0.12, lw=0)
@@ -87,6 +88,7 @@ def plot_junction(problem, members: Sequence[Mapping], t0: float, t1: float, pat
         c = 0.5 * (lo + hi)
         flips = int(np.count_nonzero(np.diff(np.sign(smp.U[mask, i] - c)) != 0))
         a.text(0.01, 0.85, f"crossings of the centre in the window: {flips}", transform=a.transAxes, fontsize=8)
-    ax[-1, 0].set_xlabel("t")
-    fig.suptitle("the regularized control near a bang-singular junction as eps -> 0 (shaded: singular arc)")
+    ax[-1, 0].set_xlabel("$t$")
+    fig.suptitle("the regularized control near a bang-singular junction as $\\varepsilon \\to 0$ "
+                 "(shaded: singular arc)")
     return save_figure(fig, path, dpi=110, rect=(0, 0, 1, 0.97))

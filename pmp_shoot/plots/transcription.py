@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .figures import pyplot, save_figure
+from .figures import pyplot, save_figure, tex
 
 if TYPE_CHECKING:
     from ..direct.data import Transcription
@@ -27,7 +27,7 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
     cols = max(m, 3)
     fig, axes = plt.subplots(2, cols, figsize=(4.6 * cols, 7.2), squeeze=False)
     pars = ", ".join(f"{k} = {v:g}" for k, v in tr.parameters.items())
-    tf = f"t_f = {tr.tf:.6f}" if tr.tf_free else f"cost = {tr.cost:.8g}"
+    tf = f"$t_f$ = {tr.tf:.6f}" if tr.tf_free else f"cost = {tr.cost:.8g}"
     fig.suptitle(f"Heun transcription{' (nodal controls)' if tr.nodal else ''} of {pr.name}, N = {tr.grid}: "
                  f"{tf} ({tr.status})" + (f" -- {st.label}" if st else "") + f"\n{pars}", fontsize=10)
     edges = tr.control_edges
@@ -39,8 +39,9 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
         span = [v for v in (lo, hi, float(np.min(u)), float(np.max(u))) if np.isfinite(v)]
         pad = 0.1 * (max(span) - min(span) or 1.0)
         ax.set_ylim(min(span) - pad, max(span) + pad)
-        ax.set_title(f"control {pr.control_names[i]}" + (f": {st.controls[i].sequence[:40]}" if st else ""))
-        ax.set_xlabel("t")
+        ax.set_title(f"control {tex(pr.control_names[i])}" + (f": {st.controls[i].sequence[:40]}" if st else ""))
+        ax.set_xlabel("$t$")
+        ax.set_ylabel(tex(pr.control_names[i]))
         if st:
             for a in st.controls[i].singular_arcs:
                 ax.axvspan(a.t0, a.t1, color="C2", alpha=0.15, lw=0)
@@ -49,7 +50,8 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
         ax2.axhline(0.0, color="k", lw=0.5)
         lim = float(np.max(np.abs(tr.switching[:, i]))) or 1.0
         ax2.set_ylim(-1.2 * lim, 1.2 * lim)
-        ax2.set_ylabel(f"sigma_{i + 1} (estimate of dH/d{pr.control_names[i]})", color="C1", fontsize=8)
+        ax2.set_ylabel(f"$\\sigma_{{{i + 1}}}$ (estimate of $\\partial H/\\partial {tex(pr.control_names[i])[1:-1]}$)",
+                       color="C1", fontsize=8)
     for j in range(m, cols):
         axes[0, j].axis("off")
     show = [names.index(s) for s in ("theta", "Omega") if s in names] or list(range(max(0, pr.n - 2), pr.n))
@@ -57,12 +59,14 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
         ax = axes[1, j]
         ax.plot(tr.t, tr.states[:, k], color="C2")
         ax.axhline(0.0, color="k", lw=0.5)
-        ax.set_title(names[k])
-        ax.set_xlabel("t")
+        ax.set_title(tex(names[k]))
+        ax.set_xlabel("$t$")
+        ax.set_ylabel(tex(names[k]))
     ax = axes[1, 2]
     ax.plot(tr.cell_midpoints, tr.hamiltonian, color="C3", lw=0.8)
-    ax.set_title("discrete Hamiltonian H_k (lambda_0 = -1)")
-    ax.set_xlabel("t")
+    ax.set_title("discrete Hamiltonian $H_k$ ($\\lambda_0 = -1$)")
+    ax.set_xlabel("$t$")
+    ax.set_ylabel("$H_k$")
     for j in range(3, cols):
         axes[1, j].axis("off")
     if len(show) < 2:
@@ -80,6 +84,7 @@ def plot_sweep(records: list[dict], path: str | Path, *, param_label: str, title
     if not records:
         raise ValueError("no records to plot")
     watch = records[0]["watch"]
+    w, ws = tex(watch), tex(f"{watch}_sing")
     grid = min(r["grid"] for r in records)
     recs = [r for r in records if r["grid"] == grid and r["feasible"]]
     best: dict[float, dict] = {}
@@ -106,21 +111,21 @@ def plot_sweep(records: list[dict], path: str | Path, *, param_label: str, title
         pp = sorted(path_points)
         ax1.plot([p for p, _ in pp], [t for _, t in pp], "-", color="C2", lw=1.5,
                  label="indirect bang-bang branch (continuation)")
-    ax1.plot([], [], "o", color="C0", label=f"{watch} bang-bang (transcription N = {grid})")
-    ax1.plot([], [], "o", color="C3", label=f"{watch}-singular arcs (transcription N = {grid})"
-             + (f", {watch} = {watch}_sing on them" if tested else ""))
+    ax1.plot([], [], "o", color="C0", label=f"{w} bang-bang (transcription N = {grid})")
+    ax1.plot([], [], "o", color="C3", label=f"{w}-singular arcs (transcription N = {grid})"
+             + (f", {w} = {ws} on them" if tested else ""))
     if tested:
-        ax1.plot([], [], "o", color="C1", label=f"deep interior arcs where {watch} != {watch}_sing "
+        ax1.plot([], [], "o", color="C1", label=f"deep interior arcs where {w} $\\neq$ {ws} "
                                                  "(discretized fast switching)")
-    ax1.set_ylabel("t_f")
+    ax1.set_ylabel("$t_f$")
     ax1.legend(fontsize=8)
     ax1.grid(alpha=0.3)
-    ax2.plot(xs, [best[x]["switch_counts"][watch] for x in xs], "s-", color="C1", ms=4, label=f"switches of {watch}")
+    ax2.plot(xs, [best[x]["switch_counts"][watch] for x in xs], "s-", color="C1", ms=4, label=f"switches of {w}")
     ax2.plot(xs, [best[x]["singular_arcs"] for x in xs], "o-", color="C3", ms=4,
-             label=f"{watch}-singular arcs (depth test)")
+             label=f"{w}-singular arcs (depth test)")
     if tested:
         ax2.plot(xs, [best[x].get("verified_singular_arcs", 0) for x in xs], "d-", color="k", ms=4,
-                 label=f"of them {watch} = {watch}_sing")
+                 label=f"of them {w} = {ws}")
     ax3 = ax2.twinx()
     ax3.plot(xs, [best[x]["singular_length"] for x in xs], "^--", color="C4", ms=4, label="total singular length")
     ax3.set_ylabel("total singular length", color="C4")
