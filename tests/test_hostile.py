@@ -819,6 +819,18 @@ def test_shooting_layouts_refuse_bad_pieces(di_flow):
         SwitchingTimeShooting(di_flow, [1], [0]).vector(Y0, [1.0, 1.5], 2.0)
     with pytest.raises(InputError, match="sigma0"):
         SwitchingTimeShooting(di_flow, [1, 1], [0])
+    with pytest.raises(InputError, match="at most 1000 shooting segments .*got 10000"):
+        MultipleShooting(di_flow, np.linspace(0.0, 1.0, 10001))       # a 115 GB Jacobian for the vehicle
+
+
+def test_the_api_refuses_a_segment_count_it_cannot_hold(di_compiled):
+    import pmp_shoot
+    from pmp_shoot.models import double_integrator
+
+    with pytest.raises(InputError, match="at most 1000 shooting segments"):
+        pmp_shoot.solve(double_integrator.PROBLEM, DI_GUESS, nodes=10000, fallback_nodes=None)
+    with pytest.raises(InputError, match="at most 1000 shooting segments"):
+        pmp_shoot.continuation(double_integrator.PROBLEM, "b", di_compiled, 2.0, nodes=5000)
 
 
 def test_the_api_entry_points_check_their_arguments(di_flow, di_compiled):

@@ -67,7 +67,8 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
         ax2 = axes[1, j]
         ax2.plot(t, g["phi"][:, j], lw=1.2, color="C3")
         ax2.axhline(0.0, color="0.5", lw=0.8)
-        ax2.set_title(f"switching function $\\varphi_{{{j + 1}}} = \\partial H/\\partial {tex(pr.control_names[j])[1:-1]}$")
+        u = tex(pr.control_names[j])[1:-1]
+        ax2.set_title(f"switching function $\\varphi_{{{j + 1}}} = \\partial H/\\partial {u}$")
         ax2.set_xlabel("$t$")
     for j in range(m, axes.shape[1]):
         axes[0, j].axis("off")

@@ -96,6 +96,11 @@ def _check_fixed_tf(flow: HamiltonianFlow, tf: float | None) -> float:
     return float(flow.tf_fixed)
 
 
+#: the most segments a multiple-shooting formulation takes: its dense Jacobian has (2n K)^2
+#: entries (the vehicle at K = 1000: 12 000 unknowns, 1.2 GB; at K = 10^4, 115 GB)
+MAX_SEGMENTS = 1000
+
+
 class MultipleShooting(Formulation):
     """Event-driven (multiple) shooting with nodes at fractions of t_f (module docstring)."""
 
@@ -105,6 +110,9 @@ class MultipleShooting(Formulation):
         if (fr.ndim != 1 or fr.size < 2 or not np.all(np.isfinite(fr)) or fr[0] != 0.0 or fr[-1] != 1.0
                 or np.any(np.diff(fr) <= 0)):
             raise InputError(f"node fractions must increase from 0 to 1, got {fr.tolist()}")
+        if fr.size - 1 > MAX_SEGMENTS:
+            raise InputError(f"at most {MAX_SEGMENTS} shooting segments (the dense Jacobian grows as their "
+                             f"square), got {fr.size - 1}")
         self.flow = flow
         self.fractions = fr
         self.arc = arc or ArcMode()
