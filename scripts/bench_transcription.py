@@ -67,6 +67,47 @@ def scipy_heun(problem, values, N: int, tf0: float, seed: int = 0) -> dict:
             "max_defect": float(np.max(np.abs(defects(res.x))))}
 
 
+def kkt_timings(problem, values, N: int, controls: str, smoothing: float, repeat: int = 10) -> dict:
+    """Seconds per evaluation of IPOPT's Hessian of the Lagrangian and constraint Jacobian on N
+    cells, assembled cell by cell (`pmp_shoot.direct.kkt`) and by casadi's own derivatives of the
+    same expressions, at one random point, best of ``repeat``; and their largest difference."""
+    import casadi as ca
+
+    from pmp_shoot.direct.heun import heun_functions
+    from pmp_shoot.direct.nlp import heun_nlp
+
+    nlp = heun_nlp(heun_functions(problem, values), problem.numeric(values), N, controls, smoothing)
+    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", nlp.g.size1())
+    t0 = time.perf_counter()
+    own_h = ca.Function("h", [nlp.x, ca.MX.sym("p", 0), lam_f, lam_g],
+                        [ca.triu(ca.hessian(lam_f * nlp.objective + ca.dot(lam_g, nlp.g), nlp.x)[0])])
+    own_j = ca.Function("j", [nlp.x, ca.MX.sym("p", 0)], [nlp.g, ca.jacobian(nlp.g, nlp.x)])
+    setup_casadi = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cell_h, cell_j = nlp.hessian(), nlp.jacobian()
+    setup_cells = time.perf_counter() - t0
+    rng = np.random.default_rng(0)
+    x, lg = rng.normal(size=nlp.x.size1()), rng.normal(size=nlp.g.size1())
+
+    def best(fn, *args) -> tuple[float, object]:
+        times, out = [], None
+        for _ in range(repeat):
+            t = time.perf_counter()
+            out = fn(*args)
+            times.append(time.perf_counter() - t)
+        return min(times), out
+
+    th_c, H_c = best(cell_h, x, [], 0.7, lg)
+    th_o, H_o = best(own_h, x, [], 0.7, lg)
+    tj_c, (_, J_c) = best(cell_j, x, [])
+    tj_o, (_, J_o) = best(own_j, x, [])
+    return {"kind": "kkt", "grid": N, "hessian_cells_s": th_c, "hessian_casadi_s": th_o, "jacobian_cells_s": tj_c,
+            "jacobian_casadi_s": tj_o, "setup_cells_s": setup_cells, "setup_casadi_s": setup_casadi,
+            "hessian_max_difference": float(ca.mmax(ca.fabs(H_c - H_o))),
+            "hessian_max_entry": float(ca.mmax(ca.fabs(H_o))),
+            "jacobian_max_difference": float(ca.mmax(ca.fabs(J_c - J_o)))}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", default="underwater_vehicle")
@@ -81,6 +122,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scipy-grid", type=int, default=40)
     ap.add_argument("--progress", type=int, default=25)
     ap.add_argument("--controls", choices=("cell", "nodal"), default=DEFAULTS["controls"])
+    ap.add_argument("--derivatives", choices=("cells", "casadi", "both"), default="cells",
+                    help="IPOPT's Hessian and Jacobian: assembled cell by cell, casadi's own, or both chains in turn "
+                         "(the before/after of direct/kkt.py in one run)")
+    ap.add_argument("--kkt-grid", type=int, default=0,
+                    help="also time one evaluation of the Hessian and of the Jacobian, both ways, on this grid")
     a = ap.parse_args(argv)
     problem = load_problem(a.model)
     overrides = {"I": a.inertia, "b3": a.u3_bound} if problem.name == "underwater_vehicle" else {}
@@ -98,24 +144,30 @@ def main(argv=None) -> int:
         print(rec, flush=True)
         store.append(rec)
 
-    t0 = time.perf_counter()
-    tr = solve(problem, values, grids=grids[:1], starts=a.starts, smoothing=a.smoothing, max_iter=a.max_iter,
-               progress=a.progress, verbose=True, controls=a.controls)
-    wall = time.perf_counter() - t0
-    for N in grids:
-        if N != tr.grid:
-            t0 = time.perf_counter()
-            tr = solve_grid(problem, values, N, interpolate_guess(tr, N, controls=a.controls), smoothing=a.smoothing,
-                            max_iter=a.max_iter, progress=a.progress, controls=a.controls)
-            wall = time.perf_counter() - t0
-        st = detect_structure(tr) if tr.feasible else None
-        emit({"solver": "ipopt", "grid": N, "tf": tr.tf, "cost": tr.cost, "status": tr.status,
-              "iterations": tr.iterations, "ipopt_seconds": tr.seconds, "wall_seconds": wall,
-              "load_average_after": os.getloadavg()[0], "structure": st.signature() if st else None,
-              "singular_arcs": {c.name: len(c.singular_arcs) for c in st.controls} if st else None,
-              "first_control_switches": st.controls[0].switching_times if st else None})
-        if not tr.feasible:
-            break
+    if a.kkt_grid:
+        emit(kkt_timings(problem, values, a.kkt_grid, a.controls, a.smoothing))
+    for derivatives in (("casadi", "cells") if a.derivatives == "both" else (a.derivatives,)):
+        chain_start = time.perf_counter()
+        t0 = time.perf_counter()
+        tr = solve(problem, values, grids=grids[:1], starts=a.starts, smoothing=a.smoothing, max_iter=a.max_iter,
+                   progress=a.progress, verbose=True, controls=a.controls, derivatives=derivatives)
+        wall = time.perf_counter() - t0
+        for N in grids:
+            if N != tr.grid:
+                t0 = time.perf_counter()
+                tr = solve_grid(problem, values, N, interpolate_guess(tr, N, controls=a.controls),
+                                smoothing=a.smoothing, max_iter=a.max_iter, progress=a.progress, controls=a.controls,
+                                derivatives=derivatives)
+                wall = time.perf_counter() - t0
+            st = detect_structure(tr) if tr.feasible else None
+            emit({"solver": "ipopt", "derivatives": derivatives, "grid": N, "tf": tr.tf, "cost": tr.cost,
+                  "status": tr.status, "iterations": tr.iterations, "ipopt_seconds": tr.seconds, "wall_seconds": wall,
+                  "chain_seconds": time.perf_counter() - chain_start, "load_average_after": os.getloadavg()[0],
+                  "structure": st.signature() if st else None,
+                  "singular_arcs": {c.name: len(c.singular_arcs) for c in st.controls} if st else None,
+                  "first_control_switches": st.controls[0].switching_times if st else None})
+            if not tr.feasible:
+                break
     if a.save and tr.feasible:
         st = detect_structure(tr)
         write_json(a.save, tr.to_dict(st.to_dict(), arrays=True, digits=9), indent=None)

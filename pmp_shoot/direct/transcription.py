@@ -87,7 +87,8 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
           starts: int = DEFAULTS["starts"], seed: int = DEFAULTS["seed"], spread: float = DEFAULTS["spread"],
           tol: float = DEFAULTS["tol"], max_iter: int = DEFAULTS["max_iter"],
           smoothing: float = DEFAULTS["smoothing"], progress: int | None = None, stream: TextIO | None = None,
-          verbose: bool = False, tf_max: float | None = None, controls: str = DEFAULTS["controls"]) -> Transcription:
+          verbose: bool = False, tf_max: float | None = None, controls: str = DEFAULTS["controls"],
+          derivatives: str = "cells") -> Transcription:
     """Mesh refinement on ``grids`` (default `refinement_grids` of ``grid``), each grid from the
     interpolated solution of the previous one.
 
@@ -98,7 +99,8 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
     the fine grids) and is in every solve warm-started from a previous one (with a single grid,
     the best start is re-solved with it).  The refinement stops at the first grid that is not feasible.
     ``values``: parameter overrides (validated).  ``progress``: IPOPT progress every that many
-    iterations (default: 25 when the finest grid has >= 5000 cells, else none).  Returns the last
+    iterations (default: 25 when the finest grid has >= 5000 cells, else none).  ``derivatives``:
+    IPOPT's second-order data, "cells" or "casadi" (`solve_grid`).  Returns the last
     grid's `Transcription`; its ``history`` records every solve, the starts included.
     """
     values = problem.parameter_values(values)
@@ -113,7 +115,7 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
     out = stream or sys.stderr
     fns = heun_functions(problem, values)
     common = dict(tol=tol, max_iter=max_iter, progress=progress, stream=stream, smoothing=smoothing, tf_max=tf_max,
-                  controls=controls, functions=fns)
+                  controls=controls, functions=fns, derivatives=derivatives)
     history: list[dict] = []
 
     def say(tr: Transcription, label: str) -> None:
