@@ -867,6 +867,22 @@ def test_an_undefined_singular_control_is_nan_not_a_crash():
     assert np.all(np.isnan(fl.singular(2, "control_grad", np.zeros(fl.ny), u)))
 
 
+def test_a_singular_arc_through_an_undefined_feedback_is_a_status_not_a_crash():
+    """Integrating in singular mode where u_sing = -A/B has B = 0 (zero costates): a flow result
+    with its own status and reason (it was a ZeroDivisionError out of the compiled integrator,
+    exit 4 on the command line); an unknown mode name is an InputError (it was a KeyError)."""
+    from pmp_shoot.flow import HamiltonianFlow
+    from pmp_shoot.models import underwater_vehicle
+
+    fl = HamiltonianFlow(underwater_vehicle.PROBLEM)
+    y = np.zeros(fl.ny)
+    y[1] = 1.0
+    r = fl(y, 0.0, 1.0, mode=("standard", "standard", "singular"))
+    assert not r.converged and r.status == 5 and "divides by zero" in r.reason
+    with pytest.raises(InputError, match="modes must be 3 of"):
+        fl(y, 0.0, 1.0, mode=("bang", "bang", "singular"))
+
+
 # ----------------------------------------------------------------------------------------------
 # 9. the compiled-module cache: unusable or damaged, one warning and a recompile elsewhere
 

@@ -33,6 +33,7 @@ STATUS_NAMES = {
     2: "step size too small",
     3: "too many steps",
     4: "non-finite values in the state-costate system",
+    5: "a singular control undefined on the way (its feedback divides by zero)",
 }
 MODES = {"standard": MODE_STANDARD, "singular": MODE_SINGULAR, "regularized": MODE_REGULARIZED}
 #: the largest number of events one integration may record
@@ -258,7 +259,10 @@ class HamiltonianFlow:
         hit = self._modes.get(key)
         if hit is not None:
             return hit
-        md = np.array([MODES[v] if isinstance(v, str) else int(v) for v in mode], dtype=np.int64)
+        try:
+            md = np.array([MODES[v] if isinstance(v, str) else int(v) for v in mode], dtype=np.int64)
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"modes must be {self.m} of {tuple(MODES)}, got {list(mode)}") from None
         if md.shape != (self.m,) or md.min() < 0 or md.max() > max(MODES.values()):
             raise InputError(f"modes must be {self.m} of {tuple(MODES)}, got {list(mode)}")
         for i in np.flatnonzero(md == MODE_SINGULAR):
@@ -419,9 +423,13 @@ class HamiltonianFlow:
             return FlowResult(converged=False, reason=STATUS_NAMES[4], status=4, t=t0, y=y0, jacobian=None,
                               sigma_start=s0, sigma_end=s0, nsteps=0, nreject=0)
         integrate = self.kernels.flow if self._standard_modes(md) else self.kernels.flow_special
-        (status, t, z, nsteps, nreject, _nev, ev_t, ev_i, ev_slope, ev_group, sigma, y_eval, _,
-         sigma_start) = integrate(z0, ncol, t0, t1, self.p, s0, md, det, self.rtol, self.atol, self.hmax,
-                                  self.max_events, self.sim_tol, self.nsamp, te, bool(eval_jacobian))
+        try:
+            (status, t, z, nsteps, nreject, _nev, ev_t, ev_i, ev_slope, ev_group, sigma, y_eval, _,
+             sigma_start) = integrate(z0, ncol, t0, t1, self.p, s0, md, det, self.rtol, self.atol, self.hmax,
+                                      self.max_events, self.sim_tol, self.nsamp, te, bool(eval_jacobian))
+        except ZeroDivisionError:       # u_sing = -A/B with B = 0: the compiled kernels keep Python's semantics
+            return FlowResult(converged=False, reason=STATUS_NAMES[5], status=5, t=t0, y=y0, jacobian=None,
+                              sigma_start=s0, sigma_end=s0, nsteps=0, nreject=0)
         jac = z[self.ny:].reshape(self.ny, ncol).copy() if ncol else None
         jac_eval = None
         if eval_jacobian:
