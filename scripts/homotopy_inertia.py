@@ -36,7 +36,7 @@ def main() -> int:
     lines = read_path(out / "path.jsonl")
     summary = json.loads((out / "summary.json").read_text())
     png = plot_path(lines, out / "fig6_homotopy_inertia.png",
-                    title="Homotopy in I (|u_i| <= 1): t_f and switching times (dashed: structure changes)")
+                    title="Homotopy in $I$ ($|u_i| \\leq 1$): $t_f$ and switching times (dashed: structure changes)")
     last = points(lines)[-1]
     onset = {"param": "I", "branch_followed_down_to": last["value"], "tf_there": last["tf"],
              "structure_there": last.get("structure_label"), "end_status": summary["status"],

@@ -43,7 +43,7 @@ def main() -> int:
     summary = json.loads((out / "summary.json").read_text())
     pts = points(lines)
     png = plot_path(lines, out / "u3_bound_transition.png",
-                    title=f"I = {args.inertia:g}: homotopy in the u3 bound (dashed: structure changes)")
+                    title=f"$I$ = {args.inertia:g}: homotopy in the bound $b_3$ on $u_3$ (dashed: structure changes)")
     split = [u for u in summary["uncrossed"] if u.get("degeneracy") == "slope" and u.get("control") == "u3"]
     result = {"inertia": args.inertia, "small_bound": 0.08, "small_bound_tf": pts[0]["tf"],
               "small_bound_structure": pts[0].get("structure_label"), "bang_bang_followed_up_to": pts[-1]["value"],

@@ -669,6 +669,21 @@ def arcs_text(arcs: Sequence[Mapping[str, Any]]) -> str:
     return ", ".join(f"[{a['t0']:.3f}, {a['t1']:.3f}]" for a in arcs)
 
 
+def others_text(tr: Mapping[str, Any]) -> str:
+    """The interior pieces a transcription shows in controls other than u3 (none, or a discretized
+    fast switching that fails the singular-feedback test)."""
+    parts = []
+    for c, arcs in tr["structure"].items():
+        pieces = [a for a in arcs if a["kind"] == "singular"] if c != "u3" else []
+        if pieces:
+            follow = sum((a.get("feedback_rms") or 1) <= 0.1 for a in pieces)
+            parts.append(f"{c} {'bang-bang but for' if not follow else 'with'} {len(pieces)} interior "
+                         f"piece{'s' if len(pieces) > 1 else ''} ({arcs_text(pieces)}, "
+                         + ("a discretized fast switching: it does not follow the singular feedback)" if not follow
+                            else f"{follow} following the singular feedback)"))
+    return ("; " + "; ".join(parts)) if parts else ""
+
+
 def singular_arcs_of(member: Mapping[str, Any]) -> list[dict]:
     return [a for a in member.get("singular_arcs", []) if a.get("kind", "singular") == "singular"]
 
@@ -993,10 +1008,12 @@ def sec_I012() -> str:
             "transcription's own states and costate estimates"
             + (f", not {arcs_text([a for a in u3 if a not in ok])}, a discretized fast switching" if len(ok) < len(u3)
                else "") + f") and u1 bang-bang with one switch at {tr['switching_times']['u1'][0]:.5f} "
-            f"(t_f/2 = {tr['tf'] / 2:.5f}) (`results/transcription_I012/`). The discretized problem has several "
+            f"(t_f/2 = {tr['tf'] / 2:.5f})" + others_text(tr) + " (`results/transcription_I012/`). "
+            "The discretized problem has several "
             "local minima (cell controls from generic starts land on an asymmetric one above the paper's value), "
-            "so the value a transcription returns depends on its start as much as on the grid: the paper's "
-            "number cannot be reproduced digit for digit, only bracketed.",
+            "so the value a transcription returns depends on its start as much as on the grid, and at N = 10^4 "
+            "on the rounding along IPOPT's path (minima a few 1e-6 apart, differing in the fast switching around "
+            "t_f/2: BENCHMARKS.md): the paper's number cannot be reproduced digit for digit, only bracketed.",
             fig("results/transcription_I012/transcription.png", "I = 0.12, the N = 10^4 transcription (Fig. 5's "
                 "layout: controls with their switching-function estimates, theta, Omega, H)")]
     shown_members = seq[::3] + ([seq[-1]] if (len(seq) - 1) % 3 else [])

@@ -62,7 +62,7 @@ def main() -> None:
     write_json(out / "summary.json", summary)
     png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / FIGURE, param_label="$I$",
                      bracket=br["bracket"] if br else None, path_points=(hom or {}).get("path") or (),
-                     title="|u_i| <= 1: structure against the inertia I (Fig. 6)")
+                     title="$|u_i| \\leq 1$: structure against the inertia $I$ (Fig. 6)")
     print(f"summary: {out / 'summary.json'}; figure: {png}; {time.perf_counter() - t0:.0f} s")
 
 

@@ -84,8 +84,8 @@ def main() -> None:
     png = plot_sweep([r for r in sw.records if r["grid"] == args.grid], out / FIGURE,
                      param_label="$b_3$ ($|u_3| \\leq b_3$)",
                      bracket=br["bracket"] if br else None, reference=PAPER,
-                     path_points=(hom or {}).get("path") or (), title=f"I = {args.inertia:g}: structure against "
-                                                                       "the u3 bound")
+                     path_points=(hom or {}).get("path") or (), title=f"$I$ = {args.inertia:g}: structure against "
+                                                                       "the bound $b_3$ on $u_3$")
     print(f"summary: {out / 'summary.json'}; figure: {png}; {time.perf_counter() - t0:.0f} s")
 
 

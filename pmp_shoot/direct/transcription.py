@@ -12,9 +12,11 @@ package's convention (lambda_0 = -1, H = lambda . f - L maximized): no sign flip
 Defaults (``DEFAULTS``): controls at the grid points ("nodal"), the grid chain 100, 1000, 2000,
 5000, 10^4, ... (`refinement_grids`), 4 starts (without the smoothing term), smoothing 1e-5 on the
 refinement grids.  At I = 0.12 they take the
-underwater vehicle to the symmetric branch (t_f = 9.25460404 at N = 10^4, five u3-singular arcs);
-the old defaults (cell controls, grids 100, 400, 2000, 10^4, no smoothing) took it to an
-asymmetric local minimum (9.25490361), about eight times slower.
+underwater vehicle to the symmetric branch (t_f = 9.254604-9.254606 at N = 10^4, 9.5e-5 below the
+paper's value, five u3-singular arcs; the NLP has local minima a few 1e-6 apart there, and the
+rounding along IPOPT's path picks one) in about 100 s on 2 cores (BENCHMARKS.md); the old
+defaults (cell controls, grids 100, 400, 2000, 10^4, no smoothing) took it to an asymmetric
+local minimum (9.25490361), about eight times slower.
 
 This module is the public face of the direct method's data: `Transcription`, `InitialGuess`, the
 guesses and the JSON functions are re-exported from `pmp_shoot.direct.data`.

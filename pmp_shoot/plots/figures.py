@@ -37,19 +37,22 @@ _ALIASES = {"phi": "\\varphi", "eps": "\\varepsilon", "epsilon": "\\varepsilon"}
 
 
 def _math(name: str) -> str | None:
-    m = re.fullmatch(r"([A-Za-z]+?)(?:_(\w+)|(\d+))?", name)
+    m = re.fullmatch(r"([A-Za-z]+?)(\d*)(?:_(\w+))?", name)
     if not m:
         return None
-    base, sub = m.group(1), m.group(2) or m.group(3)
+    base, digits, sub = m.groups()
     base = _ALIASES.get(base) or ("\\" + base if base in _GREEK else base)
-    if sub and not sub.isdigit():
-        sub = _math(sub) or sub
-    return f"{base}_{{{sub}}}" if sub else base
+    if sub:
+        inner = _math(sub) if re.fullmatch(r"[A-Za-z]\d+|[A-Za-z]", sub) or sub in _GREEK else None
+        sub = inner or (f"\\mathrm{{{sub}}}" if len(sub) > 1 else sub)
+    parts = [p for p in (digits, sub) if p]
+    return f"{base}_{{{','.join(parts)}}}" if parts else base
 
 
 def tex(name: str) -> str:
     """Math text for a symbol name: ``theta`` -> ``$\\theta$``, ``u3`` -> ``$u_{3}$``, ``lambda4`` ->
     ``$\\lambda_{4}$``, ``t_f`` -> ``$t_{f}$``, ``phi_u3`` -> ``$\\varphi_{u_{3}}$``, ``eps`` ->
-    ``$\\varepsilon$``; a name that is not a symbol is returned as it is."""
+    ``$\\varepsilon$``, ``u3_sing`` -> ``$u_{3,\\mathrm{sing}}$``; a name that is not a symbol is returned as
+    it is."""
     inner = _math(name)
     return f"${inner}$" if inner else name
