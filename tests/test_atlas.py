@@ -372,8 +372,10 @@ def test_vehicle_atlas_of_the_issue(tmp_path, capsys):
         seed.write_text(json.dumps({k: v for k, v in rec["seed"].items() if v is not None}))
         got = tmp_path / f"{rec['key']}_solved.json"
         I, b3 = rec["parameters"]["I"], rec["parameters"]["b3"]
+        # the atlas's own check is the solve's first route, plain Newton from the seed (the globalized
+        # solve's later routes may reach an extremal the check did not)
         code = main(["solve", "--inertia", repr(I), "--u3-bound", repr(b3), "--guess", str(seed), "--json", str(got),
-                     "--quiet"])
+                     "--strategy", "newton", "--quiet"])
         capsys.readouterr()
         tf = json.loads(got.read_text())["tf"]
         same = next(b for b in rec["branches"] if b["best"])["solve_check"]["same"]

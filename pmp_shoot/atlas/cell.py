@@ -37,7 +37,8 @@ The routes, in order:
 
 Every shooting extremal a route meets is finished by the solve of ``pmp-shoot solve``
 (`pmp_shoot.shooting.solve.solve_guess` from its lambda(0) and t_f at the cell): the branch's
-``seed`` is that guess, so that ``pmp-shoot solve --guess`` of the seed reproduces the cell; where
+``seed`` is that guess, so that ``pmp-shoot solve --guess`` of the seed reproduces the cell (its
+first route, plain Newton: ``--strategy newton``; the later routes may reach more); where
 the solve does not reach the same extremal (an arc pair just born, shorter than the event-driven
 re-integration from lambda(0) resolves), the route's extremal is kept and ``solve_check`` says so.
 
