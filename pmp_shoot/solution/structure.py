@@ -18,7 +18,7 @@ signatures (``u1: +-  u2: +-+-+``) and a table.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any
 
 KINDS = ("bang+", "bang-", "singular", "smooth", "saturated+", "saturated-", "chattering")
@@ -54,7 +54,10 @@ class ControlArc:
         return self.kind in ("bang+", "bang-")
 
     def to_dict(self) -> dict[str, Any]:
-        d = asdict(self)
+        """The fields in their order, ``value`` and ``feedback_rms`` left out when None (every field
+        is a plain number, string or flag: no deep copy needed, which `dataclasses.asdict` makes and
+        which took 8 % of a continuation step)."""
+        d = {name: getattr(self, name) for name in self.__dataclass_fields__}
         for key in ("value", "feedback_rms"):
             if d[key] is None:
                 d.pop(key)
