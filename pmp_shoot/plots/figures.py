@@ -37,7 +37,7 @@ _ALIASES = {"phi": "\\varphi", "eps": "\\varepsilon", "epsilon": "\\varepsilon"}
 
 
 def _math(name: str) -> str | None:
-    m = re.fullmatch(r"([A-Za-z]+?)(\d*)(?:_(\w+))?", name)
+    m = re.fullmatch(r"([A-Za-z]+?)(\d*)(?:_([A-Za-z0-9]+))?", name)
     if not m:
         return None
     base, digits, sub = m.groups()
