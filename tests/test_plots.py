@@ -26,3 +26,25 @@ def test_every_label_renders():
         ax.set_title(tex(name))
         fig.canvas.draw()
     plt.close(fig)
+
+
+def test_a_problem_description_with_dollar_signs_plots(tmp_path, capsys):
+    """A model file whose description has dollar signs: the extremal and the transcription
+    figures are written, the description shown as it is (mathtext failed on '$ ^^ $')."""
+    from pmp_shoot.cli import main
+
+    model = tmp_path / "priced.py"
+    model.write_text(
+        "import sympy as sp\n"
+        "from pmp_shoot import Control, Problem, free\n"
+        "x1, x2, u = sp.symbols('x1 x2 u', real=True)\n"
+        "PROBLEM = Problem(name='priced', description='minimum time, priced in $ ^^ $ units',\n"
+        "                  states=(x1, x2), controls=(Control(u, -1, 1),), dynamics=(x2, u), lagrange=1,\n"
+        "                  final_time=free(guess=2.0), initial=(-1, 0), final=(0, 0))\n")
+    for argv in (["solve", "--model", str(model), "--from-transcription", "--grid", "50", "--plot",
+                  str(tmp_path / "e.png"), "--quiet"],
+                 ["transcribe", "--model", str(model), "--grid", "40", "--starts", "1", "--plot",
+                  str(tmp_path / "t.png"), "--quiet"]):
+        assert main(argv) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    assert (tmp_path / "e.png").stat().st_size > 10000 and (tmp_path / "t.png").stat().st_size > 10000

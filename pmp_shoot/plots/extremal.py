@@ -17,7 +17,7 @@ from ..shooting.assembly import ArcMode
 from ..shooting.formulations import Segment
 from ..solution.extremal import Extremal
 from ..solution.measure import trajectory
-from .figures import pyplot, save_figure, tex
+from .figures import literal, pyplot, save_figure, tex
 
 
 def _segments(ext: Extremal, flow: HamiltonianFlow) -> list[Segment]:
@@ -106,6 +106,6 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
     for j in range(3 if planar else 2, axes.shape[1]):
         axes[2, j].axis("off")
     cost = f", cost {ext.cost:.8g}" if not pr.minimum_time else ""
-    fig.suptitle(f"{pr.description or pr.name}: $t_f$ = {ext.tf:.10g}{cost}, "
+    fig.suptitle(f"{literal(pr.description or pr.name)}: $t_f$ = {ext.tf:.10g}{cost}, "
                  f"{len(ext.arcs)} arcs ({'converged' if ext.converged else 'NOT converged'})")
     return save_figure(fig, path, rect=(0, 0, 1, 0.96))

@@ -49,10 +49,16 @@ def _math(name: str) -> str | None:
     return f"{base}_{{{','.join(parts)}}}" if parts else base
 
 
+def literal(text: str) -> str:
+    """``text`` (a problem's description or name, a user's string) shown as it is: its dollar signs
+    escaped, so that matplotlib does not read them as math (an odd count fails the figure)."""
+    return str(text).replace("$", "\\$")
+
+
 def tex(name: str) -> str:
     """Math text for a symbol name: ``theta`` -> ``$\\theta$``, ``u3`` -> ``$u_{3}$``, ``lambda4`` ->
     ``$\\lambda_{4}$``, ``t_f`` -> ``$t_{f}$``, ``phi_u3`` -> ``$\\varphi_{u_{3}}$``, ``eps`` ->
     ``$\\varepsilon$``, ``u3_sing`` -> ``$u_{3,\\mathrm{sing}}$``; a name that is not a symbol is returned as
     it is."""
     inner = _math(name)
-    return f"${inner}$" if inner else name
+    return f"${inner}$" if inner else literal(name)

@@ -11,7 +11,7 @@ import numpy as np
 from ..flow.flow import HamiltonianFlow
 from ..singular.members import Sample, sample
 from ..singular.records import member_parameters, member_shooting
-from .figures import pyplot, save_figure, tex
+from .figures import literal, pyplot, save_figure, tex
 
 #: the paper's Fig. 5 (I = 0.12): u2, u3, lambda5, lambda6, theta, Omega
 FIG5_PANELS = ("u2", "u3", "lambda5", "lambda6", "theta", "Omega")
@@ -62,7 +62,8 @@ def plot_member(problem, member: Mapping, path: str | Path, panels: Sequence[str
     order = member["singular_arcs"][0]["order"] if member["singular_arcs"] else "-"
     shown = ", ".join(f"{k} = {v:g}" for k, v in member_parameters(member).items()
                       if v != problem.defaults.get(k))
-    fig.suptitle(f"{problem.name} ({shown or 'defaults'}): regularized extremal, $\\varepsilon$ = {member['eps']:.2g}, "
+    fig.suptitle(f"{literal(problem.name)} ({literal(shown or 'defaults')}): regularized extremal, "
+                 f"$\\varepsilon$ = {member['eps']:.2g}, "
                  f"$t_f$ = {member['tf']:.10f}  (shaded: {tex(problem.control_names[i])}-singular arcs, order {order})")
     return save_figure(fig, path, dpi=110, rect=(0, 0, 1, 0.96))
 

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .figures import pyplot, save_figure, tex
+from .figures import literal, pyplot, save_figure, tex
 
 if TYPE_CHECKING:
     from ..direct.data import Transcription
@@ -26,9 +26,9 @@ def plot_transcription(tr: Transcription, st: Structure | None, path: str | Path
     names = pr.state_names
     cols = max(m, 3)
     fig, axes = plt.subplots(2, cols, figsize=(4.6 * cols, 7.2), squeeze=False)
-    pars = ", ".join(f"{k} = {v:g}" for k, v in tr.parameters.items())
+    pars = literal(", ".join(f"{k} = {v:g}" for k, v in tr.parameters.items()))
     tf = f"$t_f$ = {tr.tf:.6f}" if tr.tf_free else f"cost = {tr.cost:.8g}"
-    fig.suptitle(f"Heun transcription{' (nodal controls)' if tr.nodal else ''} of {pr.name}, N = {tr.grid}: "
+    fig.suptitle(f"Heun transcription{' (nodal controls)' if tr.nodal else ''} of {literal(pr.name)}, N = {tr.grid}: "
                  f"{tf} ({tr.status})" + (f" -- {st.label}" if st else "") + f"\n{pars}", fontsize=10)
     edges = tr.control_edges
     for i in range(m):
