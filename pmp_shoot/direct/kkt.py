@@ -78,7 +78,8 @@ class Layout:
 
 
 def _cell_inputs(fns: HeunFunctions, nodal: int, tf_free: bool, h_fixed: float | None):
-    """The SX symbols of one cell: (x, u0, u1, h, the z vector, the Function inputs, x_next, ell)."""
+    """One cell in SX: (z, the symbols that make it up -- x, u0[, u1][, h] -- as a cell function's
+    inputs, x_next = Phi(z), ell(z)); with a fixed t_f, h is the number ``h_fixed``, not a symbol."""
     import casadi as ca  # optional heavy dependency: only the direct method needs it
 
     n, m = fns.n, fns.m
