@@ -31,7 +31,7 @@ from .heun import HeunFunctions
 
 
 @dataclass(frozen=True)
-class Layout:
+class NLPLayout:
     """Where the NLP's variables and constraints live (`pmp_shoot.direct.nlp`).
 
     x = [vec(X) (n x (N+1), column-major), vec(U) (m x nU), h (N steps, free t_f only)];
@@ -116,14 +116,14 @@ def _place(ca: Any, shape: tuple[int, int], rows: np.ndarray, cols: np.ndarray, 
     return ca.MX(pattern, ca.mtimes(gather, values))
 
 
-def _cell_arguments(ca: Any, lay: Layout, X, U, H) -> list:
+def _cell_arguments(ca: Any, lay: NLPLayout, X, U, H) -> list:
     """The mapped cell function's arguments from the NLP's symbols X, U (and steps H)."""
     N = lay.N
     args = [X[:, :-1], U[:, :N]] + ([U[:, 1:]] if lay.nodal else [])
     return args + ([H] if lay.tf_free else [])
 
 
-def lagrangian_hessian(fns: HeunFunctions, lay: Layout, x, X, U, H, *, smoothing_weights: np.ndarray | None,
+def lagrangian_hessian(fns: HeunFunctions, lay: NLPLayout, x, X, U, H, *, smoothing_weights: np.ndarray | None,
                        h_fixed: float | None) -> Any:
     """casadi Function (x, p, lam_f, lam_g) -> the upper triangle of the Hessian of the Lagrangian
     (module docstring), for IPOPT's ``hess_lag``.
@@ -180,7 +180,7 @@ def lagrangian_hessian(fns: HeunFunctions, lay: Layout, x, X, U, H, *, smoothing
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
 
-def constraint_jacobian(fns: HeunFunctions, lay: Layout, x, X, U, H, g, *, h_fixed: float | None) -> Any:
+def constraint_jacobian(fns: HeunFunctions, lay: NLPLayout, x, X, U, H, g, *, h_fixed: float | None) -> Any:
     """casadi Function (x, p) -> (g, dg/dx) for IPOPT's ``jac_g``: per cell -dPhi/dz_k and the
     identity in x_{k+1}, the +-1 of the step equalities, dpsi/dx_N."""
     import casadi as ca  # optional heavy dependency: only the direct method needs it

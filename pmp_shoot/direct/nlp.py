@@ -37,7 +37,7 @@ from ..problem.statement import Problem
 from .costates import costate_estimates
 from .data import InitialGuess, Transcription, generic_guess, interpolate_guess
 from .heun import HeunFunctions, heun_functions, scheme_offset
-from .kkt import Layout, constraint_jacobian, lagrangian_hessian
+from .kkt import NLPLayout, constraint_jacobian, lagrangian_hessian
 
 STEP_BOUNDS = ("auto", "all", "first")
 DERIVATIVES = ("cells", "casadi")
@@ -180,7 +180,7 @@ class HeunNLP:
     lives, ``weights`` are the smoothing term's c_i (None without it)."""
 
     fns: HeunFunctions
-    layout: Layout
+    layout: NLPLayout
     x: Any
     X: Any
     U: Any
@@ -238,7 +238,7 @@ def heun_nlp(fns: HeunFunctions, data: Any, grid: int, controls: str, smoothing:
     cons = [ca.vec(defects)] + ([ca.vec(Hs[:, 1:] - Hs[:, :-1])] if tf_free and N > 1 else [])
     if fns.r:
         cons.append(fns.manifold(X[:, -1]))
-    return HeunNLP(fns, Layout(n, m, N, nodal, tf_free, fns.r), x, X, U, Hs, cost, objective, ca.vertcat(*cons),
+    return HeunNLP(fns, NLPLayout(n, m, N, nodal, tf_free, fns.r), x, X, U, Hs, cost, objective, ca.vertcat(*cons),
                    weights, None if tf_free else float(data.tf) / N)
 
 
