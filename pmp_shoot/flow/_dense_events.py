@@ -35,13 +35,7 @@ def _dense_coefficients_events(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp
 def _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp):
     """The three extra stages of DOP853's dense output (the y part)."""
     for s in range(_RK_NS + 1, 16):
-        for j in range(NY):
-            tmp[j] = z[j]
-        for q in range(s):
-            a = _RK_A[s, q] * h
-            if a != 0.0:
-                for j in range(NY):
-                    tmp[j] += a * K[q, j]
+        _stage_state(z, h, K, s, NY, tmp)
         set_controls(tmp, p, sigma, mode, lo, hi, u)
         field(tmp, u, p, K[s])
 
@@ -50,13 +44,7 @@ def _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp):
 def _dense_stages_full(z, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, nd):
     """The three extra stages of DOP853's dense output of the whole augmented z."""
     for s in range(_RK_NS + 1, 16):
-        for j in range(nd):
-            tmp[j] = z[j]
-        for q in range(s):
-            a = _RK_A[s, q] * h
-            if a != 0.0:
-                for j in range(nd):
-                    tmp[j] += a * K[q, j]
+        _stage_state(z, h, K, s, nd, tmp)
         aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
 
 

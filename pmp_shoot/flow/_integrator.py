@@ -77,19 +77,26 @@ def aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
                     out[NY + r * ncol + c] += jrk * z[base + c]
 
 
+@_njit(cache=True, inline="always")       # in the callers' IR: the step's hot loop pays no call
+def _stage_state(z, h, K, s, n, tmp):
+    """The argument of DOP853's stage s: tmp[:n] = z[:n] + h sum_q a_sq K[q, :n] (the steps' 12
+    stages and the dense output's 3 extra ones)."""
+    for j in range(n):
+        tmp[j] = z[j]
+    for q in range(s):
+        a = _RK_A[s, q] * h
+        if a != 0.0:
+            for j in range(n):
+                tmp[j] += a * K[q, j]
+
+
 @_njit(cache=True)
 def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew):
     """One DOP853 step from z (with derivative f0): znew and stages K[0..12]."""
     for j in range(nz):
         K[0, j] = f0[j]
     for s in range(1, _RK_NS):
-        for j in range(nz):
-            tmp[j] = z[j]
-        for q in range(s):
-            a = _RK_A[s, q] * h
-            if a != 0.0:
-                for j in range(nz):
-                    tmp[j] += a * K[q, j]
+        _stage_state(z, h, K, s, nz, tmp)
         if ncol == 0:   # calling the field directly is ~3x faster than through aug_rhs
             set_controls(tmp, p, sigma, mode, lo, hi, u)
             field(tmp, u, p, K[s])
