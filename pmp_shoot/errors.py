@@ -13,6 +13,10 @@ False`` and a ``reason`` (`pmp_shoot.solution.result.Result`).
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
+
 
 class PmpError(Exception):
     """Base of every error pmp_shoot raises on purpose (a one-line message)."""
@@ -44,3 +48,16 @@ class StructureError(InputError):
 
 class OutputError(PmpError, OSError):
     """A result could not be written where it was asked to go (a one-line reason)."""
+
+
+def float_vector(value: Any, size: int, what: str, context: str = "") -> np.ndarray:
+    """``value`` as a float array of shape ``(size,)``, else an InputError that names ``what``
+    (and ``context``, e.g. " for problem vehicle") and the shape it got: the one check of a vector
+    argument (a state-costate vector, a shooting function's unknowns), never cutting or padding."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be {size} numbers{context}, got {type(value).__name__}") from None
+    if arr.shape != (size,):
+        raise InputError(f"{what} must have shape ({size},){context}, got shape {arr.shape}")
+    return arr

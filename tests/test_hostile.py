@@ -803,7 +803,7 @@ def test_shooting_with_a_wrong_length_unknown_vector_is_refused(make, change, ja
     bad = {"extra": np.r_[z, 1.0], "short": z[:-1], "empty": np.zeros(0), "2-d": np.vstack([z, z])}[change]
     with pytest.raises(InputError) as info:
         sh(bad, jacobian=jacobian)
-    assert f"has {sh.unknowns} unknowns" in str(info.value) and f"got shape {bad.shape}" in str(info.value)
+    assert f"must have shape ({sh.unknowns},)" in str(info.value) and f"got shape {bad.shape}" in str(info.value)
     with pytest.raises(InputError, match="got shape"):
         sh.segments(bad)
 

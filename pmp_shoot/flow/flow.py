@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..errors import InputError, ProblemError
+from ..errors import InputError, ProblemError, float_vector
 from ..problem.codegen import MODE_REGULARIZED, MODE_SINGULAR, MODE_STANDARD
 from ..problem.derivation import Derivation, derive
 from ..problem.statement import NumericData, Problem
@@ -230,15 +230,7 @@ class HamiltonianFlow:
     # -- argument checks -----------------------------------------------------------------------------
     def state_costate(self, y: Any, what: str = "state-costate vector") -> np.ndarray:
         """``y`` as a float array of length 2n (InputError with the actual shape otherwise)."""
-        try:
-            arr = np.asarray(y, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{what} must be {self.ny} numbers for problem {self.problem.name}, "
-                             f"got {type(y).__name__}") from None
-        if arr.shape != (self.ny,):
-            raise InputError(f"{what} must have shape ({self.ny},) for problem {self.problem.name}, "
-                             f"got shape {arr.shape}")
-        return np.ascontiguousarray(arr)
+        return np.ascontiguousarray(float_vector(y, self.ny, what, f" for problem {self.problem.name}"))
 
     def sigma_vector(self, sigma: Sequence[int] | None, y: np.ndarray | None = None) -> np.ndarray:
         """Branch signs (one per event); None: the signs of the event functions at ``y``."""

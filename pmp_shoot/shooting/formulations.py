@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError, ShootingError
+from ..errors import InputError, ShootingError, float_vector
 from ..flow.flow import HamiltonianFlow
 from .assembly import ArcMode, Assembly, Condition, Layout, Piece
 
@@ -62,15 +62,8 @@ class Formulation:
     def check_unknowns(self, z: np.ndarray) -> np.ndarray:
         """``z`` as a float array of shape ``(unknowns,)``; InputError (with the actual shape) otherwise:
         a vector of another length is refused, never cut or padded."""
-        try:
-            arr = np.asarray(z, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{type(self).__name__}: the unknowns must be {self.unknowns} numbers, "
-                             f"got {type(z).__name__}") from None
-        if arr.shape != (self.unknowns,):
-            raise InputError(f"{type(self).__name__} of {self.flow.problem.name} has {self.unknowns} unknowns "
-                             f"(shape ({self.unknowns},)), got shape {arr.shape}")
-        return arr
+        return float_vector(z, self.unknowns, f"the unknowns of {type(self).__name__}",
+                            f" for problem {self.flow.problem.name}")
 
     def __call__(self, z: np.ndarray, jacobian: bool = False):
         z = self.check_unknowns(z)
