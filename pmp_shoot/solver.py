@@ -42,7 +42,7 @@ from .errors import InputError, PmpError
 from .flow.flow import HamiltonianFlow
 from .problem.statement import Problem
 from .shooting.assembly import ArcMode
-from .shooting.formulations import MAX_SEGMENTS, Segment
+from .shooting.formulations import Segment, segment_count
 from .shooting.newton import NewtonOptions
 from .shooting.solve import refine_structure, shoot, solve_guess
 from .solution.extremal import Extremal
@@ -149,9 +149,9 @@ def solve(problem: Problem, guess: Guess, *, parameters: Mapping[str, float] | N
     """
     if strategy not in STRATEGIES:
         raise InputError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
-    for what, k in (("nodes", nodes), ("fallback_nodes", fallback_nodes)):
-        if k is not None and not (isinstance(k, int) and 1 <= k <= MAX_SEGMENTS):
-            raise InputError(f"{what}: at most {MAX_SEGMENTS} shooting segments (a whole number >= 1), got {k!r}")
+    segment_count(nodes, "nodes")
+    if fallback_nodes is not None:
+        segment_count(fallback_nodes, "fallback_nodes")
     fl = flow if flow is not None else HamiltonianFlow(problem, parameters)
     routes = list(ROUTES) if strategy == "auto" else [strategy]
     options = {"tol": tol, "nodes": nodes, "fallback_nodes": fallback_nodes, "grid": grid, "coarse_grid": coarse_grid}

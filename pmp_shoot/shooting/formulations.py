@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -94,6 +95,15 @@ def _check_fixed_tf(flow: HamiltonianFlow, tf: float | None) -> float:
 MAX_SEGMENTS = 1000
 
 
+def segment_count(k: Any, what: str = "shooting segments") -> int:
+    """``k`` as a number of shooting segments: a whole number in [1, MAX_SEGMENTS], else an
+    InputError saying so (checked before anything is built)."""
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= int(k) <= MAX_SEGMENTS:
+        raise InputError(f"{what}: at most {MAX_SEGMENTS} shooting segments (a whole number >= 1; the dense "
+                         f"Jacobian grows as their square), got {k!r}")
+    return int(k)
+
+
 class MultipleShooting(Formulation):
     """Event-driven (multiple) shooting with nodes at fractions of t_f (module docstring)."""
 
@@ -103,9 +113,7 @@ class MultipleShooting(Formulation):
         if (fr.ndim != 1 or fr.size < 2 or not np.all(np.isfinite(fr)) or fr[0] != 0.0 or fr[-1] != 1.0
                 or np.any(np.diff(fr) <= 0)):
             raise InputError(f"node fractions must increase from 0 to 1, got {fr.tolist()}")
-        if fr.size - 1 > MAX_SEGMENTS:
-            raise InputError(f"at most {MAX_SEGMENTS} shooting segments (the dense Jacobian grows as their "
-                             f"square), got {fr.size - 1}")
+        segment_count(fr.size - 1, "node fractions")
         self.flow = flow
         self.fractions = fr
         self.arc = arc or ArcMode()
