@@ -77,11 +77,8 @@ def kkt_timings(problem, values, N: int, controls: str, smoothing: float, repeat
     from pmp_shoot.direct.nlp import heun_nlp
 
     nlp = heun_nlp(heun_functions(problem, values), problem.numeric(values), N, controls, smoothing)
-    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", nlp.g.size1())
     t0 = time.perf_counter()
-    own_h = ca.Function("h", [nlp.x, ca.MX.sym("p", 0), lam_f, lam_g],
-                        [ca.triu(ca.hessian(lam_f * nlp.objective + ca.dot(lam_g, nlp.g), nlp.x)[0])])
-    own_j = ca.Function("j", [nlp.x, ca.MX.sym("p", 0)], [nlp.g, ca.jacobian(nlp.g, nlp.x)])
+    own_h, own_j = nlp.casadi_derivatives()
     setup_casadi = time.perf_counter() - t0
     t0 = time.perf_counter()
     cell_h, cell_j = nlp.hessian(), nlp.jacobian()

@@ -438,14 +438,11 @@ def test_cell_by_cell_derivatives_equal_casadis(case):
     nx, ng = nlp.x.size1(), nlp.g.size1()
     assert (nx, ng) == (nlp.layout.nx, nlp.layout.ng)
     xv, lg, lf = rng.normal(size=nx), rng.normal(size=ng), 0.7
-    lam_f, lam_g = ca.MX.sym("lf"), ca.MX.sym("lg", ng)
-    ref_h = ca.Function("h", [nlp.x, lam_f, lam_g],
-                        [ca.triu(ca.hessian(lam_f * nlp.objective + ca.dot(lam_g, nlp.g), nlp.x)[0])])
-    ref_j = ca.Function("j", [nlp.x], [nlp.g, ca.jacobian(nlp.g, nlp.x)])
+    ref_h, ref_j = nlp.casadi_derivatives()
     H = ca.densify(nlp.hessian()(xv, [], lf, lg)).full()
-    H_ref = ca.densify(ref_h(xv, lf, lg)).full()
+    H_ref = ca.densify(ref_h(xv, [], lf, lg)).full()
     g, J = (ca.densify(v).full() for v in nlp.jacobian()(xv, []))
-    g_ref, J_ref = (ca.densify(v).full() for v in ref_j(xv))
+    g_ref, J_ref = (ca.densify(v).full() for v in ref_j(xv, []))
     assert np.abs(H_ref).max() > 0 and np.abs(J_ref).max() > 0
     assert np.allclose(H, H_ref, rtol=1e-12, atol=1e-12 * np.abs(H_ref).max())
     assert np.allclose(J, J_ref, rtol=1e-12, atol=1e-13)

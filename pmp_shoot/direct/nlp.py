@@ -201,6 +201,17 @@ class HeunNLP:
         return constraint_jacobian(self.fns, self.layout, self.x, self.X, self.U, self.H, self.g,
                                    h_fixed=self.h_fixed)
 
+    def casadi_derivatives(self) -> tuple[Any, Any]:
+        """The same two functions by casadi's algorithmic differentiation of the whole NLP (what
+        IPOPT gets with ``derivatives="casadi"``): the reference the cell-by-cell ones are
+        checked and timed against."""
+        import casadi as ca  # optional heavy dependency: only the direct method needs it
+
+        lam_f, lam_g, p = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", self.layout.ng), ca.MX.sym("p", 0)
+        hess = ca.triu(ca.hessian(lam_f * self.objective + ca.dot(lam_g, self.g), self.x)[0])
+        return (ca.Function("hess_lag", [self.x, p, lam_f, lam_g], [hess]),
+                ca.Function("jac_g", [self.x, p], [self.g, ca.jacobian(self.g, self.x)]))
+
 
 def heun_nlp(fns: HeunFunctions, data: Any, grid: int, controls: str, smoothing: float = 0.0) -> HeunNLP:
     """The Heun NLP on ``grid`` cells for the problem of ``fns`` with numeric data ``data``
