@@ -302,7 +302,7 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
                             "ipopt.max_iter": int(max_iter), "ipopt.linear_solver": "mumps", "ipopt.print_level": 0,
                             "ipopt.sb": "yes", "print_time": False, "ipopt.mu_strategy": "adaptive"}
     args: dict[str, Any] = {"x0": np.concatenate(x0), "lbx": lbx, "ubx": ubx, "lbg": 0.0, "ubg": 0.0}
-    ng_extra = (N - 1 if tf_free and N > 1 else 0)
+    ng_extra = nlp.layout.n_step_rows
     if guess.multipliers is not None and np.shape(guess.multipliers) == (N, n):
         push = 1e-9
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": push,
