@@ -40,8 +40,12 @@ def _imports(path: Path) -> set[str]:
     return out
 
 
+#: vendored files, left out of the layering check (and of ruff: pyproject.toml's extend-exclude)
+VENDORED = {"flow/_dop853.py"}
+
+
 def _sources() -> list[Path]:
-    return sorted(p for p in PACKAGE.rglob("*.py") if p.name != "_dop853_coefficients.py")
+    return sorted(p for p in PACKAGE.rglob("*.py") if p.relative_to(PACKAGE).as_posix() not in VENDORED)
 
 
 @pytest.mark.parametrize("path", _sources(), ids=lambda p: str(p.relative_to(PACKAGE)))
@@ -68,3 +72,12 @@ def test_every_layer_is_listed():
     found = {p.stem if p.is_file() else p.name for p in PACKAGE.iterdir()
              if (p.is_dir() and (p / "__init__.py").exists()) or (p.suffix == ".py" and p.name != "__init__.py")}
     assert found - set(LAYERS) - {"models"} == set(), "add the new layer to LAYERS and to docs/architecture.md"
+
+
+def test_the_excluded_files_exist():
+    """The vendored files named here and in ruff's extend-exclude exist (a rename leaves no stale name)."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    ruff = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["ruff"].get("extend-exclude", [])
+    assert {f"pmp_shoot/{name}" for name in VENDORED} == set(ruff)
+    for name in ruff:
+        assert (PACKAGE.parent / name).is_file(), f"pyproject.toml's extend-exclude names a missing file: {name}"
