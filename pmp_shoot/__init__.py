@@ -8,13 +8,17 @@ compiled module (`pmp_shoot.flow`) -> shooting on one assembly, solved by one Ne
 docs/architecture.md.
 """
 
-from .problem import Control, Problem, free
+from .errors import PmpError
+from .problem import TIME, Ball, Branch, Control, ControlLaw, Event, ModelData, Problem, free, register_law
+
+#: the time symbol: usable in dynamics, costs and bounds (the problem becomes non-autonomous)
+t = TIME
 
 __version__ = "0.2.0"
 
 _API = ("solve", "transcribe", "verify", "continuation")
-_OBJECTS = {"Extremal": ".solution.extremal", "HamiltonianFlow": ".flow.flow", "Guess": ".solution.guess",
-            "Structure": ".solution.structure"}
+_OBJECTS = {"Extremal": ".solution.extremal", "Status": ".solution.extremal", "HamiltonianFlow": ".flow.flow",
+            "Guess": ".solution.guess", "Structure": ".solution.structure"}
 
 
 def __getattr__(name: str):
@@ -29,5 +33,6 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'pmp_shoot' has no attribute {name!r}")
 
 
-__all__ = ["Control", "Extremal", "Guess", "HamiltonianFlow", "Problem", "Structure", "continuation", "free",
-           "solve", "transcribe", "verify"]
+__all__ = ["Ball", "Branch", "Control", "ControlLaw", "Event", "Extremal", "Guess", "HamiltonianFlow", "ModelData",
+           "PmpError", "Problem", "Status", "Structure", "continuation", "free", "register_law", "solve", "t",
+           "transcribe", "verify"]

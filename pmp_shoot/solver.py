@@ -121,13 +121,14 @@ def _better(a: Extremal, b: Extremal | None) -> bool:
     return a.residual_norm < b.residual_norm
 
 
-def faster_known(ext: Extremal) -> float | None:
-    """The t_f of a faster extremal the branch catalogue knows for ``ext``'s problem and
+def faster_known(ext: Extremal, problem: Problem | None = None) -> float | None:
+    """The t_f of a faster extremal the problem's catalogue (the known extremals its model declares,
+    ``problem.data.known_extremals``; ``problem`` defaults to ``ext.problem``) knows for ``ext``'s
     parameters, when ``ext`` (converged, bang-bang) is not itself a known extremal; else None."""
     if not (ext.converged and ext.arcs and getattr(ext, "bang_bang", True)):
         return None
     try:
-        ident = identify(ext)
+        ident = identify(ext, problem)
     except (PmpError, ValueError, KeyError):
         return None
     if ident.match is None and ident.best_tf is not None and ident.best_tf < ext.tf - 1e-9 * max(1.0, ext.tf):
@@ -176,7 +177,7 @@ def solve(problem: Problem, guess: Guess, *, parameters: Mapping[str, float] | N
         if _better(ext, best):
             best, best_route = ext, rec
         if ext.converged and not all_routes:
-            faster = faster_known(ext)
+            faster = faster_known(ext, problem)
             if faster is None:
                 break
             rec["faster_known_tf"] = faster

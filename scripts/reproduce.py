@@ -599,7 +599,8 @@ def measure_atlas(out: str) -> dict:
     of a run and has no plot-only mode): the same `pmp_shoot.plots.atlas.plot_atlas` call, with
     the cells not yet computed left blank.  Nothing is computed."""
     from pmp_shoot.atlas import Grid, boundaries, read_cells
-    from pmp_shoot.cli.atlas import PAPER_MARKS, PAPER_POINTS
+    from pmp_shoot.cli.atlas import default_marks
+    from pmp_shoot.models import load_problem
     from pmp_shoot.plots.atlas import plot_atlas
 
     run_doc = read(f"{ATLAS}/run.json")
@@ -609,8 +610,8 @@ def measure_atlas(out: str) -> dict:
     by_key = {r["key"]: r for r in records}
     found = boundaries(grid, by_key)
     model = run_doc["fingerprint"]["model"]
-    plot_atlas(records, grid, ROOT / out, boundaries=found, marks=PAPER_MARKS.get(model, []),
-               points=PAPER_POINTS.get(model, []),
+    marks, points = default_marks(load_problem(model))       # what the model declares
+    plot_atlas(records, grid, ROOT / out, boundaries=found, marks=marks, points=points,
                title=f"{model}: atlas in I and b3, {len(records)} of {grid.size} cells (the rest not computed yet)")
     classes: dict[str, int] = {}
     for r in records:

@@ -676,3 +676,310 @@ def bang_flow(rhs, phis, y0, T, tol=1e-13):
             s[i] = -s[i]
             switches.append((t, i))
     return y, switches
+
+
+# --------------------------------------------------------------------------------------------
+# 11. l1_double_integrator (L1 cost: bang-off-bang)
+# --------------------------------------------------------------------------------------------
+
+def l1_double_integrator(x1f: float = 1.0, tf: float = 3.0) -> dict:
+    """Minimum-fuel (L1) double integrator, rest to rest (closed form).
+
+    x1' = x2, x2' = u, |u| <= 1, min int_0^tf |u| dt, x(0) = (0, 0), x(tf) = (x1f, 0), tf fixed,
+    with x1f > 0 and tf > 2 sqrt(x1f) (the minimum time).  H = l1 x2 + l2 u - |u| is maximized by
+    u = +1 (l2 > 1), u = 0 (|l2| < 1), u = -1 (l2 < -1); l1 = c1 constant, l2 = c2 - c1 t affine,
+    so the extremal is bang-off-bang, symmetric: u = 1 on [0, a], 0 on [a, tf - a], -1 after, with
+    x1(tf) = a (tf - a) = x1f:
+
+        a = (tf - sqrt(tf^2 - 4 x1f)) / 2,   J = 2 a,
+        c1 = 2 / (tf - 2 a),   c2 = 1 + c1 a     (l2(a) = 1, l2(tf - a) = -1),   H = c2 - 1.
+
+    The problem is convex (linear dynamics, convex cost and control set), so this normal extremal
+    is the global minimum (its dual certificate is checked in tests/test_references.py).
+    Defaults: a = (3 - sqrt 5)/2, J = 3 - sqrt 5, lambda(0) = (2/sqrt 5, 3/sqrt 5).
+    Extra key: 'switching_function(t)' (|l2| - 1, the dead-zone margin, signed as l2 - sign(l2)).
+    """
+    if x1f <= 0 or tf * tf <= 4.0 * x1f:
+        raise ValueError(f"need x1f > 0 and tf > 2 sqrt(x1f) (the minimum time), got x1f = {x1f}, tf = {tf}")
+    a = 0.5 * (tf - math.sqrt(tf * tf - 4.0 * x1f))
+    c1 = 2.0 / (tf - 2.0 * a)
+    c2 = 1.0 + c1 * a
+    t1, t2 = a, tf - a
+
+    def state(t):
+        if t <= t1:
+            return np.array([t * t / 2, t])
+        if t <= t2:
+            return np.array([a * a / 2 + a * (t - t1), a])
+        s = tf - t
+        return np.array([x1f - s * s / 2, s])
+
+    def costate(t):
+        return np.array([c1, c2 - c1 * t])
+
+    def control(t):
+        return 1.0 if t < t1 else (0.0 if t < t2 else -1.0)
+
+    return {
+        "tf": float(tf),
+        "cost": 2.0 * a,
+        "costate0": [c1, c2],
+        "costate_final": [c1, c2 - c1 * tf],
+        "initial_state": [0.0, 0.0],
+        "final_state": [float(x1f), 0.0],
+        "switching_times": [t1, t2],
+        "structure": ["u = +1", "u = 0", "u = -1"],
+        "hamiltonian": c2 - 1.0,
+        "state": state,
+        "costate": costate,
+        "control": control,
+        "switching_function": lambda t: abs(c2 - c1 * t) - 1.0,
+    }
+
+
+ALL["l1_double_integrator"] = l1_double_integrator
+
+
+# --------------------------------------------------------------------------------------------
+# 12. ball_min_time (Euclidean-ball control, minimum time)
+# --------------------------------------------------------------------------------------------
+
+def ball_thrust(lr, lv0, gamma: float):
+    """The field (t, y) -> (v, u) of the planar double integrator r'' = u with the ball-control
+    maximizer u = gamma lambda_v / ||lambda_v||, lambda_v(t) = lv0 - lr t (lambda_r = lr constant);
+    y = (rx, ry, vx, vy)."""
+    lr, lv0 = np.asarray(lr, float), np.asarray(lv0, float)
+
+    def rhs(t, y):
+        lx, ly = lv0[0] - lr[0] * t, lv0[1] - lr[1] * t
+        n = math.hypot(lx, ly)
+        return [y[2], y[3], gamma * lx / n, gamma * ly / n]
+    return rhs
+
+
+def _ball_arc(lr, lv0, gamma, ta, tb, y0):
+    sol = solve_ivp(ball_thrust(lr, lv0, gamma), (ta, tb), np.asarray(y0, float), method="DOP853", rtol=RTOL,
+                    atol=ATOL, dense_output=True)
+    if not sol.success:
+        raise RuntimeError(sol.message)
+    return sol
+
+
+def _least_squares(S, guess, lower, upper):
+    from scipy.optimize import least_squares
+
+    res = least_squares(S, guess, bounds=(lower, upper), xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return res.x, float(np.abs(res.fun).max())
+
+
+def ball_min_time(gamma: float = 1.0, guess=None) -> dict:
+    """Minimum time of the planar double integrator with a Euclidean-ball control (scipy shooting).
+
+    r'' = u in R^2, ||u|| <= gamma; states (rx, ry, vx, vy); r(0) = (0, 0), v(0) = (0, 1),
+    r(tf) = (1, 0), v(tf) = (0, 0), min tf (L = 1).  H = l_r . v + l_v . u - 1 is maximized on the
+    ball by u = gamma l_v / ||l_v|| (l_v != 0); l_r' = 0, l_v' = -l_r, so l_v(t) = l_v(0) - l_r t
+    (affine) and the control always saturates the ball (no singular arc unless l_v vanishes, which
+    the result excludes: 'min_norm_lambda_v').  Free tf: H(tf) = 0, hence H == 0; with v(tf) = 0
+    this is gamma ||l_v(tf)|| = 1.
+    Shooting: unknowns (lambda(0), tf), equations r(tf), v(tf) reached and H(0) = 0, i.e.
+    l_r . v(0) + gamma ||l_v(0)|| = 1, solved by scipy least_squares (tf > 0) from a generic
+    guess, the state flow by solve_ivp DOP853 at rtol = atol = 1e-12.  costate0 is in the state
+    order (l_rx, l_ry, l_vx, l_vy).  Defaults: tf = 2.75274818262.
+    ``guess`` (lambda(0), tf) replaces the generic starting guess (to test that the result does
+    not depend on it).  Extra keys: 'residual', 'min_norm_lambda_v' (its minimum over [0, tf]),
+    'thrust_angle(t)' (radians).
+    """
+    if gamma <= 0:
+        raise ValueError(f"gamma must be > 0, got {gamma}")
+    x0 = np.array([0.0, 0.0, 0.0, 1.0])
+    xT = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def S(z):
+        lr, lv0, T = z[:2], z[2:4], z[4]
+        y = _ball_arc(lr, lv0, gamma, 0.0, T, x0).y[:, -1]
+        return [*(y - xT), lr @ x0[2:] + gamma * math.hypot(*lv0) - 1.0]
+
+    guess = np.array([1.0, -1.0, 1.0, -1.0, 3.0 / math.sqrt(gamma)] if guess is None else guess, float)
+    z, res = _least_squares(S, guess, [-np.inf] * 4 + [1e-6], [np.inf] * 5)
+    if res > 1e-11:
+        raise RuntimeError(f"ball_min_time: the shooting did not converge (residual {res:.1e})")
+    lr, lv0, T = z[:2], z[2:4], float(z[4])
+    sol = _ball_arc(lr, lv0, gamma, 0.0, T, x0)
+    # ||l_v|| along [0, T]: its minimum over the segment (a convex quadratic in t)
+    tmin = min(max(float(lv0 @ lr / (lr @ lr)), 0.0), T) if lr @ lr > 0 else 0.0
+    min_norm = math.hypot(*(lv0 - lr * tmin))
+    if min_norm < 1e-6:
+        raise RuntimeError("ball_min_time: lambda_v passes through 0 (the maximizer is not defined)")
+
+    def costate(t):
+        return np.array([lr[0], lr[1], *(lv0 - lr * t)])
+
+    def control(t):
+        lv = lv0 - lr * t
+        return gamma * lv / math.hypot(*lv)
+
+    return {
+        "tf": T,
+        "cost": T,
+        "costate0": _floats(z[:4]),
+        "costate_final": _floats(costate(T)),
+        "initial_state": _floats(x0),
+        "final_state": _floats(xT),
+        "switching_times": [],
+        "structure": ["||u|| = gamma (u = gamma lambda_v/||lambda_v||)"],
+        "hamiltonian": 0.0,
+        "residual": res,
+        "min_norm_lambda_v": min_norm,
+        "state": lambda t: sol.sol(t),
+        "costate": costate,
+        "control": control,
+        "thrust_angle": lambda t: math.atan2(*(lv0 - lr * t)[::-1]),
+    }
+
+
+ALL["ball_min_time"] = ball_min_time
+
+
+# --------------------------------------------------------------------------------------------
+# 13. time_varying_gain (explicit time)
+# --------------------------------------------------------------------------------------------
+
+def time_varying_gain(xf: float = 1.0, tf: float = 1.0) -> dict:
+    """x' = t u, u in R, min 1/2 int_0^tf u^2 dt, x(0) = 0, x(tf) = xf, tf fixed (closed form).
+
+    H = l t u - u^2/2 depends on t explicitly; u = l t (d2H/du2 = -1), l' = -dH/dx = 0, so l is
+    constant and x(tf) = l tf^3/3: l = 3 xf / tf^3, J = l^2 tf^3 / 6 = 3 xf^2 / (2 tf^3).
+    H(t) = l^2 t^2 / 2 is NOT constant (dH/dt = dH/dt|explicit = l u): 'hamiltonian' is None and
+    'hamiltonian_at(t)' gives it.  Global minimum by Cauchy-Schwarz: int t u = xf forces
+    int u^2 >= xf^2 / int t^2, with equality for u proportional to t.
+    Defaults: lambda = 3, J = 3/2, u = 3 t, x = t^3.
+    """
+    if tf <= 0:
+        raise ValueError(f"tf must be > 0, got {tf}")
+    lam = 3.0 * xf / tf**3
+    return {
+        "tf": float(tf),
+        "cost": lam * lam * tf**3 / 6.0,
+        "costate0": [lam],
+        "costate_final": [lam],
+        "initial_state": [0.0],
+        "final_state": [float(xf)],
+        "switching_times": [],
+        "structure": ["interior (u = lambda t)"],
+        "hamiltonian": None,
+        "hamiltonian_at": lambda t: lam * lam * t * t / 2.0,
+        "state": lambda t: np.array([lam * t**3 / 3.0]),
+        "costate": lambda t: np.array([lam]),
+        "control": lambda t: lam * t,
+    }
+
+
+ALL["time_varying_gain"] = time_varying_gain
+
+
+# --------------------------------------------------------------------------------------------
+# 14. fuel_transfer (Euclidean-ball control, norm cost: thrust-coast-thrust)
+# --------------------------------------------------------------------------------------------
+
+def fuel_transfer(gamma: float = 1.0, tf: float = 3.0, vy0: float = 0.5, guess=None) -> dict:
+    """Minimum-fuel planar transfer with a Euclidean-ball thrust (scipy shooting).
+
+    r'' = u in R^2, ||u|| <= gamma; states (rx, ry, vx, vy); r(0) = (0, 0), v(0) = (0, vy0),
+    r(tf) = (1, 0), v(tf) = (0, 0), tf fixed, min J = int_0^tf ||u|| dt.
+    H = l_r . v + l_v . u - ||u||; over the ball its maximum is at u = gamma l_v/||l_v|| where
+    ||l_v|| > 1 (thrust) and at u = 0 where ||l_v|| < 1 (coast): switching function
+    ||l_v|| - 1.  l_r is constant, l_v(t) = l_v(0) - l_r t is affine, so ||l_v||^2 is a convex
+    quadratic in t: at most two switches, and thrust-coast-thrust is the only structure with two.
+    The thrust direction l_v/||l_v|| turns along the line l_v(t) (not through 0): the geometry is
+    not collinear.  Shooting: unknowns lambda(0) (4) and the switching times t1 < t2, equations
+    r(tf), v(tf) reached and ||l_v(t1)|| = ||l_v(t2)|| = 1, solved by scipy least_squares (0 <= t1,
+    t2 <= tf) from a generic guess; thrust arcs by solve_ivp DOP853 at rtol = atol = 1e-12, the
+    coast arc in closed form.  The result is checked to be that structure: ||l_v|| - 1 > 0 on
+    [0, t1), < 0 on (t1, t2), > 0 on (t2, tf] (exactly those two zeros).  J = gamma (t1 + tf - t2).
+    The problem is convex, so the extremal is the global minimum (the duality certificate
+    J = max_p [p . d - gamma int max(0, ||l_v|| - 1)] is checked in tests/test_references.py).
+    Defaults: J = 1.11821037421, switches 0.704146767, 2.585936388.
+    ``guess`` (lambda(0), t1, t2) replaces the generic starting guess.
+    Extra keys: 'residual', 'min_norm_lambda_v', 'switching_function(t)', 'thrust_angle(t)'.
+    """
+    if gamma <= 0 or tf <= 0:
+        raise ValueError("need gamma > 0 and tf > 0")
+    x0 = np.array([0.0, 0.0, 0.0, float(vy0)])
+    xT = np.array([1.0, 0.0, 0.0, 0.0])
+
+    def arcs(z):
+        lr, lv0, t1, t2 = z[:2], z[2:4], z[4], z[5]
+        s1 = _ball_arc(lr, lv0, gamma, 0.0, t1, x0)
+        y1 = s1.y[:, -1]
+        y2 = np.array([y1[0] + y1[2] * (t2 - t1), y1[1] + y1[3] * (t2 - t1), y1[2], y1[3]])
+        s3 = _ball_arc(lr, lv0, gamma, t2, tf, y2)
+        return s1, y1, y2, s3
+
+    def S(z):
+        lr, lv0, t1, t2 = z[:2], z[2:4], z[4], z[5]
+        y = arcs(z)[3].y[:, -1]
+        return [*(y - xT), math.hypot(*(lv0 - lr * t1)) - 1.0, math.hypot(*(lv0 - lr * t2)) - 1.0]
+
+    guess = np.array([1.0, -1.0, 1.0, -1.0, tf / 4, 3 * tf / 4] if guess is None else guess, float)
+    z, res = _least_squares(S, guess, [-np.inf] * 4 + [0.0, 0.0], [np.inf] * 4 + [tf, tf])
+    if res > 1e-11:
+        raise RuntimeError(f"fuel_transfer: the shooting did not converge (residual {res:.1e})")
+    lr, lv0, t1, t2 = z[:2], z[2:4], float(z[4]), float(z[5])
+    if not 0.0 < t1 < t2 < tf:
+        raise ValueError(f"fuel_transfer: no thrust-coast-thrust extremal for these data (t1 = {t1}, t2 = {t2})")
+
+    def phi(t):
+        return math.hypot(*(lv0 - lr * t)) - 1.0
+
+    # the zeros of ||l_v||^2 - 1 (a quadratic in t) are exactly t1 and t2, with the right signs
+    qa, qb, qc = lr @ lr, -2.0 * (lv0 @ lr), lv0 @ lv0 - 1.0
+    disc = qb * qb - 4.0 * qa * qc
+    if qa <= 0 or disc <= 0:
+        raise ValueError("fuel_transfer: ||lambda_v|| - 1 does not change sign twice")
+    roots = sorted([(-qb - math.sqrt(disc)) / (2 * qa), (-qb + math.sqrt(disc)) / (2 * qa)])
+    if abs(roots[0] - t1) > 1e-9 or abs(roots[1] - t2) > 1e-9 or not phi(0.0) > 0 or not phi(tf) > 0:
+        raise ValueError("fuel_transfer: the switching function's zeros are not the switching times")
+    tmin = -qb / (2 * qa)
+    min_norm = math.hypot(*(lv0 - lr * tmin))
+    s1, y1, y2, s3 = arcs(z)
+
+    def state(t):
+        if t <= t1:
+            return s1.sol(t)
+        if t <= t2:
+            return np.array([y1[0] + y1[2] * (t - t1), y1[1] + y1[3] * (t - t1), y1[2], y1[3]])
+        return s3.sol(t)
+
+    def costate(t):
+        return np.array([lr[0], lr[1], *(lv0 - lr * t)])
+
+    def control(t):
+        if t1 <= t < t2:
+            return np.zeros(2)
+        lv = lv0 - lr * t
+        return gamma * lv / math.hypot(*lv)
+
+    lvT = lv0 - lr * tf
+    return {
+        "tf": float(tf),
+        "cost": gamma * (t1 + tf - t2),
+        "costate0": _floats(z[:4]),
+        "costate_final": [float(lr[0]), float(lr[1]), float(lvT[0]), float(lvT[1])],
+        "initial_state": _floats(x0),
+        "final_state": _floats(xT),
+        "switching_times": [t1, t2],
+        "structure": ["thrust (u = gamma lambda_v/||lambda_v||)", "coast (u = 0)",
+                      "thrust (u = gamma lambda_v/||lambda_v||)"],
+        # H = l_r . v + gamma (||l_v|| - 1)^+ , constant; at t = 0 on the thrust arc
+        "hamiltonian": float(lr @ x0[2:] + gamma * phi(0.0)),
+        "residual": res,
+        "min_norm_lambda_v": min_norm,
+        "state": state,
+        "costate": costate,
+        "control": control,
+        "switching_function": phi,
+        "thrust_angle": lambda t: math.atan2(*(lv0 - lr * t)[::-1]),
+    }
+
+
+ALL["fuel_transfer"] = fuel_transfer

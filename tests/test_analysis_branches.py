@@ -4,7 +4,7 @@ import copy
 
 import pytest
 
-from pmp_shoot.analysis import CATALOGUE, identify, known_extremals, signature
+from pmp_shoot.analysis import identify, known_extremals, signature
 from pmp_shoot.flow import HamiltonianFlow
 from pmp_shoot.io import shipped
 from pmp_shoot.models import underwater_vehicle
@@ -29,7 +29,8 @@ def extremal_I2(vflow):
 def test_table1_identified_and_faster_one_pointed_to(extremal_I2):
     ident = identify(extremal_I2)
     assert ident.signature == {"u1": "+-", "u2": "+-+-+", "u3": "-+-+-+"}   # the paper's Table 1
-    assert ident.match == CATALOGUE["underwater_I2_table1.json"] == "Table 1 of the paper (10 arcs)"
+    catalogue = underwater_vehicle.PROBLEM.data.known_extremals      # declared by the model
+    assert ident.match == catalogue["underwater_I2_table1.json"] == "Table 1 of the paper (10 arcs)"
     assert ident.best_file == "underwater_I2_best.json"
     assert ident.best_label == "faster 16-arc extremal (found by the transcription warm start)"
     assert ident.best_tf < extremal_I2.tf - 1e-3
@@ -40,8 +41,8 @@ def test_table1_identified_and_faster_one_pointed_to(extremal_I2):
 def test_catalogue_entries_are_verified_extremals(vflow):
     """Each shipped extremal re-solves from its own data to itself (nothing stale is shipped)."""
     problem = underwater_vehicle.PROBLEM
-    known = known_extremals(problem.name, problem)
-    assert [name for _, name, _ in known] == list(CATALOGUE)
+    known = known_extremals(problem)
+    assert [name for _, name, _ in known] == list(problem.data.known_extremals)
     for label, name, ext in known:
         g = load_guess(shipped(name), problem)
         again = solve_guess(vflow.with_parameters(ext.parameters), g.costate0, g.tf, arcs=g.arcs)

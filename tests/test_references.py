@@ -567,3 +567,373 @@ def test_reference_dicts(name):
     assert np.allclose(r["state"](r["tf"]), r["final_state"], atol=1e-10, rtol=0)
     assert np.allclose(r["costate"](0.0), r["costate0"], atol=1e-10, rtol=0)
     assert np.allclose(r["costate"](r["tf"]), r["costate_final"], atol=1e-10, rtol=0)
+
+
+# --------------------------------------------------------------------------------------------
+# 11-14. the L1, ball and explicit-time problems: shared helpers
+# --------------------------------------------------------------------------------------------
+
+def _intervals_where_positive(a, b, c, T):
+    """The sub-intervals of [0, T] where a s^2 + b s + c > 0 (a >= 0)."""
+    cuts = [0.0, T]
+    if a > 0:
+        disc = b * b - 4 * a * c
+        if disc > 0:
+            q = math.sqrt(disc)
+            cuts += [s for s in ((-b - q) / (2 * a), (-b + q) / (2 * a)) if 0 < s < T]
+    elif b != 0 and 0 < -c / b < T:
+        cuts.append(-c / b)
+    cuts = sorted(cuts)
+    return [(s0, s1) for s0, s1 in zip(cuts[:-1], cuts[1:]) if a * ((s0 + s1) / 2) ** 2 + b * (s0 + s1) / 2 + c > 0]
+
+
+def _quad(f, s0, s1):
+    return quad(f, s0, s1, epsabs=1e-14, epsrel=1e-14, limit=200)[0]
+
+
+def planar_dual(p, d, T, gamma):
+    """The Lagrange dual of min int_0^T ||u|| dt, ||u|| <= gamma, int_0^T M(t) u dt = d for the
+    planar double integrator (M(t) = [(T - t) I; I]): D(p) = p.d - gamma int (||w|| - 1)^+ with
+    w = (T - t) p_r + p_v (= lambda_v(t) when p = lambda(T)); returns (D, grad D).  Weak duality:
+    D(p) <= J(u) for every p and every admissible u, with equality at the optimum."""
+    pr, pv = np.asarray(p[:2], float), np.asarray(p[2:], float)
+    w = lambda s: s * pr + pv  # noqa: E731  (s = T - t)
+    val, g = float(np.dot(p, d)), np.array(d, float)
+    for s0, s1 in _intervals_where_positive(pr @ pr, 2 * pr @ pv, pv @ pv - 1, T):
+        val -= gamma * _quad(lambda s: np.linalg.norm(w(s)) - 1.0, s0, s1)
+        for k in range(2):
+            g[k] -= gamma * _quad(lambda s, k=k: s * w(s)[k] / np.linalg.norm(w(s)), s0, s1)
+            g[2 + k] -= gamma * _quad(lambda s, k=k: w(s)[k] / np.linalg.norm(w(s)), s0, s1)
+    return val, g
+
+
+def maximize(D, p0):
+    from scipy.optimize import minimize
+
+    res = minimize(lambda p: tuple(-v for v in D(p)), p0, jac=True, method="BFGS", options=dict(gtol=1e-12))
+    return res.x, -res.fun
+
+
+# --------------------------------------------------------------------------------------------
+# 11. l1_double_integrator
+# --------------------------------------------------------------------------------------------
+
+L1_CASES = [{}, dict(x1f=2.0, tf=4.0)]
+
+
+def l1_flow(l0, x0, tf):
+    """The state-costate flow with the L1 maximizer (u = +1 for l2 > 1, 0 for |l2| < 1, -1 for
+    l2 < -1) and the cost int |u|, restarted at each event l2 = +-1; returns the arcs."""
+    def mode(l2):
+        return 1.0 if l2 > 1 else (-1.0 if l2 < -1 else 0.0)
+
+    def rhs(u):
+        return lambda t, y: [y[1], u, 0.0, -y[2], abs(u)]
+
+    evs = []
+    for level in (1.0, -1.0):
+        def ev(t, y, level=level):
+            return y[3] - level
+        ev.terminal = True
+        evs.append(ev)
+    y, t, arcs = np.array([*x0, *l0, 0.0]), 0.0, []
+    u = mode(y[3])
+    while t < tf:
+        sol = ivp(rhs(u), (t, tf), y, events=evs, dense_output=True)
+        arcs.append((sol, u, t, sol.t[-1]))
+        y, t = sol.y[:, -1], sol.t[-1]
+        if sol.status != 1:
+            break
+        # leave the level just crossed in the direction of l2' = -l1
+        u = mode(y[3] - 1e-9 * np.sign(y[2]))
+    return arcs
+
+
+def test_l1_expected_values():
+    r = R.l1_double_integrator()
+    s5 = math.sqrt(5)
+    assert r["cost"] == pytest.approx(3 - s5, abs=1e-15)
+    assert r["costate0"] == pytest.approx([2 / s5, 3 / s5], abs=1e-15)
+    assert r["switching_times"] == pytest.approx([(3 - s5) / 2, (3 + s5) / 2], abs=1e-15)
+
+
+@pytest.mark.parametrize("p", L1_CASES)
+def test_l1_integration(p):
+    r = R.l1_double_integrator(**p)
+    arcs = l1_flow(r["costate0"], r["initial_state"], r["tf"])
+    assert [u for *_, u, _, _ in [(a[0], a[1], a[2], a[3]) for a in arcs]] == [1.0, 0.0, -1.0]
+    assert np.abs(np.array([a[2] for a in arcs[1:]]) - r["switching_times"]).max() < 1e-10
+    y = arcs[-1][0].y[:, -1]
+    assert np.abs(y[:2] - r["final_state"]).max() < 1e-10
+    assert abs(y[4] - r["cost"]) < 1e-10
+    grid = np.linspace(-1, 1, 201)
+    for sol, u, ta, tb in arcs:
+        for yy in sol.sol(interior(ta, tb, 15)).T:
+            H = yy[2] * yy[1] + yy[3] * u - abs(u)
+            assert abs(H - r["hamiltonian"]) < 1e-10                     # H constant
+            Hs = yy[2] * yy[1] + yy[3] * grid - np.abs(grid)
+            assert H >= Hs.max() - 1e-12                                 # maximum condition
+            assert abs(abs(yy[3]) - 1) > 1e-6                            # no singular (|l2| = 1) arc
+
+
+@pytest.mark.parametrize("p", L1_CASES)
+def test_l1_duality(p):
+    """The dual max_p p.d - int (|w| - 1)^+ (w = (tf - t) p1 + p2 = lambda2) maximized afresh by
+    BFGS from a crude start: its value is the reference cost (strong duality of this convex
+    problem) and its maximizer lambda(tf); at the reference lambda(tf) the gap is zero, which
+    certifies global optimality."""
+    r = R.l1_double_integrator(**p)
+    T, d = r["tf"], np.array(r["final_state"])
+
+    def D(q):
+        val, g = float(q @ d), d.astype(float).copy()
+        for s0, s1 in _intervals_where_positive(q[0] ** 2, 2 * q[0] * q[1], q[1] ** 2 - 1, T):
+            val -= _quad(lambda s: abs(s * q[0] + q[1]) - 1.0, s0, s1)
+            g[0] -= _quad(lambda s: s * np.sign(s * q[0] + q[1]), s0, s1)
+            g[1] -= _quad(lambda s: np.sign(s * q[0] + q[1]), s0, s1)
+        return val, g
+
+    assert abs(D(np.array(r["costate_final"]))[0] - r["cost"]) < 1e-12
+    q, val = maximize(D, np.array([0.3, 0.1]))
+    assert abs(val - r["cost"]) < 1e-10
+    assert np.abs(q - r["costate_final"]).max() < 1e-6
+
+
+# --------------------------------------------------------------------------------------------
+# 12. ball_min_time
+# --------------------------------------------------------------------------------------------
+
+BALL_CASES = [{}, dict(gamma=2.0)]
+
+
+def planar_rhs(gamma, thrust=True):
+    """Full state-costate field y = (r, v, l_r, l_v, int ||u||) of r'' = u with the ball maximizer
+    (thrust) or u = 0 (coast); costates by l' = -dH/dx."""
+    def rhs(t, y):
+        lv = y[6:8]
+        u = gamma * lv / np.linalg.norm(lv) if thrust else np.zeros(2)
+        return [y[2], y[3], u[0], u[1], 0.0, 0.0, -y[4], -y[5], float(np.linalg.norm(u))]
+    return rhs
+
+
+def planar_H(y, u, L):
+    return y[4] * y[2] + y[5] * y[3] + y[6] * u[0] + y[7] * u[1] - L
+
+
+def ball_max_check(y, gamma, H, lagrange):
+    """H at the reference control is the maximum over the ball (sampled on its boundary and inside)."""
+    ang = np.linspace(0, 2 * np.pi, 73)
+    for rad in (0.0, 0.5 * gamma, gamma):
+        for a in ang:
+            uu = rad * np.array([math.cos(a), math.sin(a)])
+            assert planar_H(y, uu, lagrange(uu)) <= H + 1e-12
+
+
+def test_ball_expected_values():
+    """The issue's values (12 digits)."""
+    r = R.ball_min_time()
+    assert r["tf"] == pytest.approx(2.752748182618, abs=2e-12)
+    assert r["costate0"] == pytest.approx([0.537507710984, -0.907393608077, 0.907393608077, -1.677732760649],
+                                          abs=2e-12)
+
+
+@pytest.mark.parametrize("p", BALL_CASES)
+def test_ball_integration(p):
+    r = R.ball_min_time(**p)
+    gamma = p.get("gamma", 1.0)
+    sol = ivp(planar_rhs(gamma), (0, r["tf"]), [*r["initial_state"], *r["costate0"], 0.0], dense_output=True)
+    y = sol.y[:, -1]
+    assert np.abs(y[:4] - r["final_state"]).max() < 1e-10
+    assert np.abs(y[4:8] - r["costate_final"]).max() < 1e-10
+    assert abs(gamma * np.linalg.norm(y[6:8]) - 1) < 1e-10           # H(tf) = 0 with v(tf) = 0
+    for t, yy in zip(interior(0, r["tf"], 30), sol.sol(interior(0, r["tf"], 30)).T):
+        u = gamma * yy[6:8] / np.linalg.norm(yy[6:8])
+        H = planar_H(yy, u, 1.0)
+        assert abs(H) < 1e-10                                          # H == 0
+        ball_max_check(yy, gamma, H, lambda uu: 1.0)
+        assert np.allclose(yy[:4], r["state"](t), atol=1e-10)
+        assert np.allclose(u, r["control"](t), atol=1e-10)
+    assert r["min_norm_lambda_v"] > 0.05
+
+
+@pytest.mark.parametrize("p", BALL_CASES)
+def test_ball_support_function(p):
+    """Minimum time from the reachable set alone, no costate equations: the target is reachable at
+    T iff p.d(T) <= gamma int_0^T ||(T - t) p_r + p_v|| dt for all p (the support function of the
+    reachable set), i.e. iff f(T) = min_{p.d(T) = 1} gamma int ||...|| >= 1.  brentq on f(T) = 1
+    gives tf; the minimizing p, scaled by H(tf) = 0 (gamma ||l_v(tf)|| = 1), is lambda(tf)."""
+    from scipy.linalg import null_space
+    from scipy.optimize import brentq, minimize
+
+    r = R.ball_min_time(**p)
+    gamma = p.get("gamma", 1.0)
+    x0, xT = np.array(r["initial_state"]), np.array(r["final_state"])
+
+    def d_of(T):
+        return np.concatenate([xT[:2] - x0[:2] - x0[2:] * T, xT[2:] - x0[2:]])
+
+    def f(T, full=False):
+        d = d_of(T)
+        base, N = d / (d @ d), null_space(d[None, :])
+
+        def sigma(q):
+            pp = base + N @ q
+            pr, pv = pp[:2], pp[2:]
+            w = lambda s: s * pr + pv  # noqa: E731
+            val = gamma * _quad(lambda s: np.linalg.norm(w(s)), 0, T)
+            g = np.array([gamma * _quad(lambda s, k=k: (s if k < 2 else 1.0) * w(s)[k % 2] / np.linalg.norm(w(s)),
+                                        0, T) for k in range(4)])
+            return val, N.T @ g
+
+        res = minimize(sigma, np.zeros(3), jac=True, method="BFGS", options=dict(gtol=1e-13))
+        return (res.fun, base + N @ res.x) if full else res.fun - 1.0
+
+    T = brentq(f, 0.8 * r["tf"], 1.25 * r["tf"], xtol=1e-13)
+    assert abs(T - r["tf"]) < 1e-9
+    _, pp = f(T, full=True)
+    lam_f = pp / (gamma * np.linalg.norm(pp[2:]))
+    assert np.abs(lam_f - r["costate_final"]).max() < 1e-6
+
+
+@pytest.mark.parametrize("guess", [[0.3, -0.5, 0.5, -1.0, 2.5], [1.0, 0.0, 0.0, -1.0, 3.5],
+                                   [0.5, -1.0, 1.0, -2.0, 2.0]])
+def test_ball_guess_independence(guess):
+    r, g = R.ball_min_time(), R.ball_min_time(guess=guess)
+    assert abs(g["tf"] - r["tf"]) < 1e-10
+    assert np.abs(np.array(g["costate0"]) - r["costate0"]).max() < 1e-10
+
+
+# --------------------------------------------------------------------------------------------
+# 13. time_varying_gain
+# --------------------------------------------------------------------------------------------
+
+TVG_CASES = [{}, dict(xf=-0.7, tf=1.6)]
+
+
+@pytest.mark.parametrize("p", TVG_CASES)
+def test_tvg_integration(p):
+    r = R.time_varying_gain(**p)
+    T = r["tf"]
+
+    def rhs(t, y):  # y = (x, l, J); u = l t maximizes H = l t u - u^2/2; l' = -dH/dx = 0
+        u = y[1] * t
+        return [t * u, 0.0, 0.5 * u * u]
+
+    sol = ivp(rhs, (0, T), [0.0, *r["costate0"], 0.0], dense_output=True)
+    assert abs(sol.y[0, -1] - r["final_state"][0]) < 1e-12
+    assert abs(sol.y[2, -1] - r["cost"]) < 1e-12
+    for t in interior(0, T, 11):
+        x, lam, _ = sol.sol(t)
+        u = lam * t
+        H = lam * t * u - u * u / 2
+        assert abs(H - r["hamiltonian_at"](t)) < 1e-12
+        assert abs(x - r["state"](t)[0]) < 1e-12 and abs(u - r["control"](t)) < 1e-12
+    if not p:
+        assert r["cost"] == 1.5 and r["costate0"] == [3.0]
+
+
+@pytest.mark.parametrize("p", TVG_CASES)
+def test_tvg_solve_bvp_and_lower_bound(p):
+    """solve_bvp on the non-autonomous Hamiltonian BVP, and the Cauchy-Schwarz bound: admissible
+    controls u = u* + delta (int t delta = 0) cost more."""
+    r = R.time_varying_gain(**p)
+    T, xf = r["tf"], r["final_state"][0]
+    ts = np.linspace(0, T, 21)
+    sol = solve_bvp(lambda t, y: np.vstack([t * t * y[1], 0 * t]), lambda a, b: [a[0], b[0] - xf], ts,
+                    np.zeros((2, ts.size)), tol=1e-10)
+    assert sol.success
+    assert abs(sol.sol(0.0)[1] - r["costate0"][0]) < 1e-9
+    for k in (1, 2, 3):
+        c = _quad(lambda s, k=k: s * math.cos(k * s), 0, T) * 3 / T**3
+
+        def delta(t, k=k, c=c):
+            return math.cos(k * t) - c * t
+
+        assert abs(_quad(lambda t, d=delta: t * d(t), 0, T)) < 1e-12
+        J = _quad(lambda t, d=delta: 0.5 * (r["control"](t) + d(t)) ** 2, 0, T)
+        assert J > r["cost"] + 1e-6
+
+
+# --------------------------------------------------------------------------------------------
+# 14. fuel_transfer
+# --------------------------------------------------------------------------------------------
+
+FUEL_CASES = [{}, dict(gamma=1.5, tf=2.5, vy0=0.3)]
+
+
+def fuel_flow(l0, x0, gamma, tf):
+    """The full state-costate flow from (x0, lambda(0)) alone: thrust where ||l_v|| > 1, coast where
+    < 1, switched at the events ||l_v|| = 1 (found by solve_ivp); returns the arcs."""
+    def ev(t, y):
+        return np.linalg.norm(y[6:8]) - 1.0
+    ev.terminal = True
+    y, t, arcs = np.array([*x0, *l0, 0.0]), 0.0, []
+    thrust = np.linalg.norm(y[6:8]) > 1
+    while t < tf:
+        sol = ivp(planar_rhs(gamma, thrust), (t, tf), y, events=ev, dense_output=True)
+        arcs.append((sol, thrust, t, sol.t[-1]))
+        y, t = sol.y[:, -1], sol.t[-1]
+        if sol.status != 1:
+            break
+        thrust = not thrust
+    return arcs
+
+
+def test_fuel_expected_values():
+    r = R.fuel_transfer()
+    assert r["cost"] == pytest.approx(1.11821037421, abs=1e-10)
+    assert r["switching_times"] == pytest.approx([0.704146767639, 2.585936393424], abs=1e-10)
+    assert r["residual"] < 1e-12
+
+
+@pytest.mark.parametrize("p", FUEL_CASES)
+def test_fuel_integration_with_events(p):
+    r = R.fuel_transfer(**p)
+    gamma = p.get("gamma", 1.0)
+    arcs = fuel_flow(r["costate0"], r["initial_state"], gamma, r["tf"])
+    assert [a[1] for a in arcs] == [True, False, True]                 # thrust-coast-thrust, two switches
+    assert np.abs(np.array([a[2] for a in arcs[1:]]) - r["switching_times"]).max() < 1e-10
+    y = arcs[-1][0].y[:, -1]
+    assert np.abs(y[:4] - r["final_state"]).max() < 1e-10
+    assert np.abs(y[4:8] - r["costate_final"]).max() < 1e-10
+    assert abs(y[8] - r["cost"]) < 1e-10
+    lag = lambda uu: float(np.linalg.norm(uu))  # noqa: E731
+    angles = []
+    for sol, thrust, ta, tb in arcs:
+        for t, yy in zip(interior(ta, tb, 15), sol.sol(interior(ta, tb, 15)).T):
+            n = np.linalg.norm(yy[6:8])
+            assert (n > 1) is thrust                                    # the sign of ||l_v|| - 1
+            u = gamma * yy[6:8] / n if thrust else np.zeros(2)
+            H = planar_H(yy, u, lag(u))
+            assert abs(H - r["hamiltonian"]) < 1e-10
+            ball_max_check(yy, gamma, H, lag)
+            assert np.allclose(yy[:4], r["state"](t), atol=1e-10)
+            if thrust:
+                angles.append(math.atan2(u[1], u[0]))
+    # not collinear: the thrust direction turns (by more than 5 degrees on each thrust arc)
+    assert np.ptp(angles[:15]) > 0.09 and np.ptp(angles[15:]) > 0.09
+    assert r["min_norm_lambda_v"] > 0.3
+
+
+@pytest.mark.parametrize("p", FUEL_CASES)
+def test_fuel_duality(p):
+    """The Lagrange dual maximized afresh by BFGS from a crude start (no ODE): its value is the
+    reference cost and its maximizer lambda(tf); at the reference lambda(tf) the duality gap is
+    zero (the reference control, admissible by the integration test, is the global minimum)."""
+    r = R.fuel_transfer(**p)
+    gamma, T = p.get("gamma", 1.0), r["tf"]
+    x0, xT = np.array(r["initial_state"]), np.array(r["final_state"])
+    d = np.concatenate([xT[:2] - x0[:2] - x0[2:] * T, xT[2:] - x0[2:]])
+    D = lambda q: planar_dual(q, d, T, gamma)  # noqa: E731
+    assert abs(D(np.array(r["costate_final"]))[0] - r["cost"]) < 1e-12
+    q, val = maximize(D, np.array([0.5, 0.0, 0.0, 0.5]))
+    assert abs(val - r["cost"]) < 1e-10
+    assert np.abs(q - r["costate_final"]).max() < 1e-6
+
+
+@pytest.mark.parametrize("guess", [[0.4, -0.7, -1.4, -1.5, 2.4, 2.7], [0.3, 0.7, 0.1, 1.3, 0.01, 2.45],
+                                   [-0.5, -1.0, -0.2, 0.9, 0.2, 0.7], [2.0, 0.0, 2.0, 0.0, 1.0, 2.0]])
+def test_fuel_guess_independence(guess):
+    r, g = R.fuel_transfer(), R.fuel_transfer(guess=guess)
+    assert np.abs(np.array(g["costate0"]) - r["costate0"]).max() < 1e-10
+    assert np.abs(np.array(g["switching_times"]) - r["switching_times"]).max() < 1e-10

@@ -11,18 +11,18 @@
   controls from the Jacobi fields of the flow's variational equations;
 - `verify`: the whole verification of one extremal (``pmp-shoot verify``): the SSC path for a
   bang-bang extremal, the conjugate-point path otherwise;
-- `branches`: the catalogue of shipped verified extremals (which known extremal is this, is a
-  faster one known).
+- `branches`: the catalogue of verified extremals a model declares (which known extremal is this,
+  is a faster one known).
 """
 
 from .arcs import ArcEvaluation, ArcProblem, ArcSolution, structure_of
-from .branches import CATALOGUE, Identification, identify, known_extremals, signature
+from .branches import Identification, identify, known_extremals, signature
 from .conjugate import ConjugateReport, conjugate_points, segments_of
 from .sensitivity import Sensitivities, finite_difference_check, kkt_sensitivities
 from .ssc import SSCReport, second_order_test, split_switch_test, strict_bang_bang
 from .verify import VerifyReport, verify, verify_extremal
 
-__all__ = ["CATALOGUE", "ArcEvaluation", "ArcProblem", "ArcSolution", "ConjugateReport", "Identification",
+__all__ = ["ArcEvaluation", "ArcProblem", "ArcSolution", "ConjugateReport", "Identification",
            "SSCReport", "Sensitivities", "VerifyReport", "conjugate_points", "finite_difference_check", "identify",
            "kkt_sensitivities", "known_extremals", "second_order_test", "segments_of", "signature",
            "split_switch_test", "strict_bang_bang", "structure_of", "verify", "verify_extremal"]

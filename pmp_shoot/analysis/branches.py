@@ -4,10 +4,10 @@ The maximum principle has several extremals for the same data (for the underwate
 I = 2: the paper's Table 1, t_f = 9.6362182028, and a faster 16-arc one, t_f = 9.6275238968, both
 strict local minima by the second-order test).  An extremal is identified by its *signature*,
 the sequence of arc kinds of each control (`Structure.signature`, e.g.
-``u1: +-  u2: +-+-+  u3: -+-+-+``), and its t_f.  The catalogue is the set of verified Extremal
-JSON files shipped in ``data/`` (``underwater_I2_table1.json``, ``underwater_I2_best.json``,
-...): `identify` says which known extremal a new one is, or that it is new, and which known
-extremal for the same problem and parameters is the fastest.
+``u1: +-  u2: +-+-+  u3: -+-+-+``), and its t_f.  A problem's catalogue is the set of verified
+Extremal JSON files its model declares (``ModelData.known_extremals``: file -> label, the files
+shipped in ``data/``): `identify` says which known extremal a new one is, or that it is new, and
+which known extremal for the same problem and parameters is the fastest.
 """
 
 from __future__ import annotations
@@ -19,13 +19,6 @@ from ..errors import GuessError
 from ..io import read_json_object, shipped
 from ..solution.extremal import Extremal
 from ..solution.structure import Structure
-
-#: shipped verified extremals: file name -> label
-CATALOGUE = {
-    "underwater_I2_table1.json": "Table 1 of the paper (10 arcs)",
-    "underwater_I2_best.json": "faster 16-arc extremal (found by the transcription warm start)",
-    "underwater_I012_b008_best.json": "I = 0.12, |u3| <= 0.08: the faster of two bang-bang extremals",
-}
 
 
 def signature(ext: Extremal) -> dict[str, str]:
@@ -59,11 +52,12 @@ def _same_parameters(a: Mapping[str, float], b: Mapping[str, float], rtol: float
     return bool(keys) and all(abs(float(a[k]) - float(b[k])) <= rtol * max(1.0, abs(float(b[k]))) for k in keys)
 
 
-def known_extremals(model: str, problem=None) -> list[tuple[str, str, Extremal]]:
-    """(label, file, Extremal) for the shipped verified extremals of the problem named ``model``
-    (``problem``, if given, is attached to each so that its bounds read the arcs)."""
+def known_extremals(problem) -> list[tuple[str, str, Extremal]]:
+    """(label, file, Extremal) for the verified extremals ``problem`` declares
+    (``problem.data.known_extremals``), each with ``problem`` attached so that its bounds read the arcs."""
+    data = getattr(problem, "data", None)
     out = []
-    for name, label in CATALOGUE.items():
+    for name, label in (data.known_extremals if data is not None else {}).items():
         path = shipped(name)
         if not path.is_file():
             continue
@@ -71,19 +65,22 @@ def known_extremals(model: str, problem=None) -> list[tuple[str, str, Extremal]]
             ext = Extremal.from_dict(read_json_object(path, "catalogue file"))
         except (GuessError, KeyError, TypeError, ValueError):
             continue
-        if ext.model == model and ext.converged:
+        if ext.model == problem.name and ext.converged:
             ext.problem = problem
             out.append((label, name, ext))
     return out
 
 
-def identify(ext: Extremal, tf_tol: float = 1e-7) -> Identification:
-    """Match ``ext`` against the catalogue (same problem and parameters, signature and t_f)."""
+def identify(ext: Extremal, problem=None, tf_tol: float = 1e-7) -> Identification:
+    """Match ``ext`` against the catalogue of its problem (``problem``, else ``ext.problem``): same
+    parameters, signature and t_f.  Without a problem of ``ext``'s model the catalogue is empty."""
     sig = signature(ext)
-    problem = ext.problem if ext.problem is not None and ext.problem.name == ext.model else None
+    problem = problem if problem is not None else ext.problem
+    if problem is None or problem.name != ext.model:
+        problem = None
     match = match_file = None
     best = None
-    for label, name, known in known_extremals(ext.model, problem):
+    for label, name, known in known_extremals(problem) if problem is not None else ():
         if not _same_parameters(ext.parameters, known.parameters):
             continue
         if best is None or known.tf < best[2].tf:

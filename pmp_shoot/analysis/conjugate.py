@@ -259,7 +259,10 @@ def legendre_condition(flow: HamiltonianFlow, fields: JacobiFields, segments: Se
     (< 0 required, strengthened form); bang controls: not applicable."""
     out: dict = {}
     smooth = tuple(flow.kernels.SMOOTH_CONTROLS)
-    if smooth:
+    leg = flow.legendre(fields.y) if len(fields.y) else None
+    if leg is not None:                     # d2H/du2 depends on y: its largest value along the extremal
+        out["d2H_du2_max_eigenvalue"] = float(np.max(leg))
+    elif smooth:
         hess = np.empty((len(smooth), len(smooth)))
         flow.kernels.smooth_hessian(flow.p, hess)
         out["d2H_du2_max_eigenvalue"] = float(np.linalg.eigvalsh(0.5 * (hess + hess.T)).max())
@@ -359,7 +362,8 @@ def conjugate_points(flow: HamiltonianFlow, segments: Sequence[Segment], nu: Seq
 
 
 def _kinds(flow: HamiltonianFlow, segments: Sequence[Segment]) -> set[str]:
-    """The kinds of control laws in use: smooth, regularized, singular, bang."""
+    """The kinds of control laws in use: smooth, regularized, singular, or the law's own kind for
+    the others (bang, l1, ball, a user's law)."""
     out = set()
     for sg in segments:
         mode = sg.arc.mode if sg.arc.mode is not None else [MODE_STANDARD] * flow.m
@@ -369,7 +373,7 @@ def _kinds(flow: HamiltonianFlow, segments: Sequence[Segment]) -> set[str]:
             elif md == MODE_REGULARIZED:
                 out.add("regularized")
             else:
-                out.add("smooth" if kind == "smooth" else "bang")
+                out.add(kind)
     return out
 
 

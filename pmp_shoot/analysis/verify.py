@@ -11,7 +11,12 @@
   computed from the KKT system and checked against finite differences of re-solves;
 - **smooth, regularized or singular controls** (`verify_conjugate`): the extremal is re-solved by
   event-driven multiple shooting when it has no recorded control modes, then the Jacobi fields
-  give its conjugate (focal) times and the verdict (`pmp_shoot.analysis.conjugate`).
+  give its conjugate (focal) times and the verdict (`pmp_shoot.analysis.conjugate`);
+- **L1 (dead-zone) or Euclidean-ball controls, or a user's law**: the Jacobi fields do not apply
+  to their non-smooth arcs; on a convex problem (`pmp_shoot.analysis.convexity`: t_f fixed,
+  dynamics affine in (x, u), convex costs and control set) Mangasarian's condition makes the
+  re-solved extremal a global minimum; otherwise the verdict is "undecided" (the Jacobi fields
+  are reported as a diagnostic).
 
 The report is a `VerifyReport` (schema ``pmp_shoot.verify/1``; the keys are documented in
 README.md, "pmp-shoot verify"): ``ok`` is True when everything converged and the sufficient
@@ -35,6 +40,8 @@ from ..solution.extremal import Extremal
 from ..solution.structure import Structure
 from .arcs import ArcProblem, structure_of
 from .conjugate import conjugate_points, segments_of
+from .convexity import TEST as CONVEX_TEST
+from .convexity import Convexity, mangasarian
 from .sensitivity import finite_difference_check, kkt_sensitivities
 from .ssc import second_order_test, simultaneous_switches, split_switch_test, strict_bang_bang
 
@@ -64,6 +71,7 @@ class VerifyReport(Result):
     simultaneous_switches: list = field(default_factory=list)
     sensitivities: dict = field(default_factory=dict)
     conjugate_points: dict | None = None
+    convexity: dict | None = None
 
 
 def _say(progress: IO[str] | None, msg: str) -> None:
@@ -97,7 +105,9 @@ def verify(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequence[str] =
     """The SSC path for a bang-bang extremal, the conjugate-point path otherwise (module docstring)."""
     if is_bang_bang(flow, ext):
         return verify_extremal(flow, ext, sensitivity=sensitivity, fd_check=fd_check, progress=progress)
-    return verify_conjugate(flow, ext, progress=progress)
+    smooth_laws = set(flow.law_kinds) <= {"smooth", "bang"}
+    return verify_conjugate(flow, ext, progress=progress,
+                            convexity=None if smooth_laws else mangasarian(flow.problem, flow.values))
 
 
 def _event_section(ext: Extremal) -> dict[str, Any]:
@@ -233,12 +243,15 @@ def verify_extremal(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequen
         agreement=agreement, ssc=ssc_d, strict_bang_bang=sbb, simultaneous_switches=sim, sensitivities=sens_out)
 
 
-def verify_conjugate(flow: HamiltonianFlow, ext: Extremal, *, progress: IO[str] | None = None) -> VerifyReport:
+def verify_conjugate(flow: HamiltonianFlow, ext: Extremal, *, progress: IO[str] | None = None,
+                     convexity: Convexity | None = None) -> VerifyReport:
     """Conjugate points of an extremal with smooth, regularized or singular controls.
 
     Without recorded control modes the extremal is re-solved first by event-driven multiple
     shooting (8 segments) from its lambda(0) and t_f, so that the Jacobi fields run along a
-    solution of these parameters."""
+    solution of these parameters.  ``convexity`` (for laws the Jacobi fields do not cover): where
+    Mangasarian's condition applies and the re-solved extremal converged with the maximum
+    condition met (violation <= 1e-8), the verdict is "global minimum"."""
     pr = flow.problem
     solved = ext
     shooting: dict[str, Any] = {"method": "as given (recorded control modes)"}
@@ -259,15 +272,28 @@ def verify_conjugate(flow: HamiltonianFlow, ext: Extremal, *, progress: IO[str] 
     rep = conjugate_points(flow, segments, (solved.extra or {}).get("multipliers"))
     converged = bool(rep.converged and shooting.get("converged", True))
     ok = bool(converged and rep.verdict == "local minimum")
+    convex = None
+    if convexity is not None:
+        met = bool(converged and solved.maximum_condition <= 1e-8)
+        verdict = "global minimum" if convexity.applies and met else rep.verdict
+        convex = {"test": CONVEX_TEST, "applies": bool(convexity.applies), "reason": convexity.reason,
+                  "maximum_condition": float(solved.maximum_condition), "verdict": verdict}
+        ok = ok or verdict == "global minimum"
     times = ", ".join(f"{t:.10g}" for t in rep.conjugate_times[:3]) or "none"
     if len(rep.conjugate_times) > 3:
         times += f", ... ({len(rep.conjugate_times)} in all)"
     summary = (f"verify: t_f = {rep.tf:.10f}; {rep.verdict} ({rep.test} test; conjugate times in (0, t_f]: {times})"
                + ("" if converged else "; NOT converged"))
+    if convex is not None and convex["verdict"] == "global minimum":
+        summary = (f"verify: t_f = {rep.tf:.10f}; global minimum (Mangasarian: a convex problem; the Jacobi fields "
+                   "do not apply to its non-smooth arcs)")
+    elif convex is not None:
+        summary += f"; Mangasarian's condition does not apply: {convexity.reason}"
     structure = Structure.from_extremal(solved) if solved.arcs else None
     return VerifyReport(
         converged=converged, reason=rep.reason, ok=ok, summary=summary, model=pr.name, parameters=dict(flow.values),
-        test=JACOBI_TEST,
+        test=CONVEX_TEST if convex is not None and convex["verdict"] == "global minimum" else JACOBI_TEST,
+        convexity=convex,
         structure={"arcs": len(solved.arcs), "signature": structure.signature() if structure else {},
                    "controls": list(pr.control_names)},
         event_shooting={**_event_section(ext), "solve": shooting}, conjugate_points=rep.to_dict())

@@ -36,13 +36,20 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of ``argv`` in two stages: the model ``argv`` names (``--model``, else the default)
+    is loaded first, and its declared parameter flags (``ModelData.options``) become options."""
+    from .options import check_model_flags, command_model
+
+    model = command_model(argv)
     parser = _Parser(prog="pmp-shoot", description="Indirect shooting for Pontryagin boundary-value problems.")
     parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     for name in COMMANDS:
         module = importlib.import_module(f"pmp_shoot.cli.{name}")
-        module.add_parser(sub)
+        module.add_parser(sub, model)
+    for p in _subparsers(parser).values():
+        check_model_flags(p)
     return parser
 
 
@@ -84,7 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args_list or (args_list[0].startswith("-") and args_list[0] not in ("-h", "--help")):
         args_list = ["solve", *args_list]
     try:
-        parser = build_parser()
+        parser = build_parser(args_list)
         args = parser.parse_args(args_list)
         if not getattr(args, "run", None):
             parser.error("no command given")

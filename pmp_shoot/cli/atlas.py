@@ -50,10 +50,12 @@ from ..solution.guess import guess_from_dict
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     MAX_SEGMENTS,
+    CommandModel,
     add_problem_options,
     capped_int,
     check_outputs,
     finite_float,
+    given_parameters,
     grid_size,
     positive_float,
     positive_int,
@@ -86,20 +88,22 @@ def check_grid_sizes(texts: list[str]) -> None:
         if n > MAX_CELLS:
             raise InputError(f"--grid {text}: {n} values; an atlas has at most {MAX_CELLS} cells")
 
-#: lines the figure marks for a problem by default: the paper's slices of the underwater vehicle
-PAPER_MARKS = {"underwater_vehicle": [("b3", 1.0, "Fig. 6: I from 2 down, |u3| <= 1"),
-                                      ("I", 0.12, "the u3 bound at I = 0.12")]}
-#: points the figure marks by default (the paper's transition value 0.107 at I = 0.12)
-PAPER_POINTS = {"underwater_vehicle": [({"I": 0.12, "b3": 0.107}, "paper: 0.107")]}
+
+def default_marks(problem: Problem) -> tuple[list[tuple[str, float, str]], list[tuple[dict, str]]]:
+    """The lines and points an atlas figure marks by default: those the problem's model declares
+    (``ModelData.marks``, ``ModelData.points``), parameter names made canonical."""
+    marks = [(problem.canonical(name), value, label) for name, value, label in problem.data.marks]
+    points = [({problem.canonical(k): v for k, v in values.items()}, label) for values, label in problem.data.points]
+    return marks, points
 
 
-def add_parser(sub) -> None:
+def add_parser(sub, model: CommandModel | None = None) -> None:
     p = sub.add_parser("atlas", help="extremals over a grid of one or two parameters (process pool or Dask)",
                        description="The extremals of a problem over a grid of one or two parameters: each cell "
                                    "reached by continuation from its neighbour along the first parameter (the "
                                    "transcription warm start where a chain cannot go on), every extremal met "
                                    "kept, the best marked; one JSON line per finished cell in DIR/cells.jsonl.")
-    add_problem_options(p)
+    add_problem_options(p, model)
     p.add_argument("--grid", action="append", required=True, metavar="NAME=FROM:TO:N",
                    help="a grid parameter: N values from FROM to TO (or NAME=V1,V2,...); once or twice, the "
                         "first is the chain parameter")
@@ -146,7 +150,7 @@ def add_parser(sub) -> None:
                    help="resubmissions of a cell whose worker died (default 2)")
     f = p.add_argument_group("figure")
     f.add_argument("--mark", action="append", default=[], metavar="NAME=VALUE[:LABEL]",
-                   help="a line to mark on the figure (repeatable; the vehicle's paper slices by default)")
+                   help="a line to mark on the figure (repeatable; default: the lines the model declares)")
     p.set_defaults(run=run)
 
 
@@ -181,9 +185,9 @@ class Progress:
 
 
 def _marks(args: argparse.Namespace, problem: Problem) -> tuple[list[tuple[str, float, str]], list]:
-    """The lines (and points) the figure marks: --mark, else the paper's slices for the vehicle."""
+    """The lines (and points) the figure marks: --mark, else those the model declares."""
     if not args.mark:
-        return list(PAPER_MARKS.get(problem.name, [])), list(PAPER_POINTS.get(problem.name, []))
+        return default_marks(problem)
     out = []
     for item in args.mark:
         if "=" not in item:
@@ -200,7 +204,7 @@ def _marks(args: argparse.Namespace, problem: Problem) -> tuple[list[tuple[str, 
 
 def _start(args: argparse.Namespace, problem: Problem) -> tuple[dict | None, str]:
     """The start guess of the chains' first cells: --guess, else the shipped start, else none."""
-    name = shipped_guess(problem.name)
+    name = shipped_guess(problem)
     path = args.guess or (shipped(name) if name else None)
     if path is None:
         return None, "transcription"
@@ -223,12 +227,7 @@ def _atlas(args: argparse.Namespace) -> tuple[Problem, Atlas]:
     grid = Grid.parse(args.grid, args.split)
     names = [problem.canonical(a.name) for a in grid.axes]
     fixed = {}
-    given = set()
-    for item in args.param:
-        given.add(problem.canonical(item.split("=", 1)[0].strip()))
-    for option, alias in (("inertia", "inertia"), ("u3_bound", "u3_bound")):
-        if getattr(args, option, None) is not None:
-            given.add(problem.canonical(alias))
+    given = given_parameters(args, problem)
     clash = given & set(names)
     if clash:
         raise InputError(f"{', '.join(sorted(clash))} is a --grid parameter: do not also fix it")

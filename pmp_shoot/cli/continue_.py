@@ -46,9 +46,12 @@ from ..solution.guess import load_guess
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     MAX_SEGMENTS,
+    CommandModel,
     add_problem_options,
     check_outputs,
     finite_float,
+    flag_values,
+    given_parameters,
     positive_float,
     problem_values,
     segments,
@@ -60,16 +63,22 @@ LAST_MEMBER = "last_member.json"
 FIGURE = "homotopy.png"
 
 
-def add_parser(sub) -> None:
+def _param_help(model: CommandModel | None) -> str:
+    problem = model.help_problem if model is not None else None
+    aliases = [k for k in problem.aliases if k.isidentifier()] if problem is not None else []
+    return "the continuation parameter (a parameter of the problem" + (
+        f", or an alias: {', '.join(aliases)})" if aliases else ")")
+
+
+def add_parser(sub, model: CommandModel | None = None) -> None:
     p = sub.add_parser("continue", help="follow extremals along a parameter (arclength continuation)",
                        conflict_handler="resolve",
                        description="Follow the extremals of a problem along one of its parameters in arclength: "
                                    "folds passed and reported, structure changes bracketed by bisection.  Every "
                                    "point is appended to DIR/path.jsonl as it is computed; --resume continues "
                                    "an interrupted run exactly.")
-    add_problem_options(p)
-    p.add_argument("--param", required=True, metavar="NAME",
-                   help="the continuation parameter (a parameter of the problem, or an alias: inertia, u3_bound)")
+    add_problem_options(p, model)
+    p.add_argument("--param", required=True, metavar="NAME", help=_param_help(model))
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="another parameter of the problem, fixed (repeatable)")
     p.add_argument("--from", dest="start", required=True, type=finite_float, metavar="A",
@@ -140,11 +149,7 @@ def _setup(args: argparse.Namespace):
         raise InputError("--from and --to are equal: nothing to continue")
     problem, values = problem_values(args, attr="set")
     name = problem.canonical(args.param)
-    fixed = {problem.canonical(k.split("=", 1)[0].strip()) for k in args.set}
-    if args.inertia is not None:
-        fixed.add(problem.canonical("inertia"))
-    if args.u3_bound is not None:
-        fixed.add(problem.canonical("u3_bound"))
+    fixed = given_parameters(args, problem, attr="set")
     if name in fixed:
         raise InputError(f"'{args.param}' is the continuation parameter: do not also fix it")
     problem.parameter_values({**values, name: args.start})
@@ -159,7 +164,7 @@ def _start(args: argparse.Namespace, problem, values: dict, name: str):
         if g.model and g.model != problem.name:
             raise InputError(f"guess is for model '{g.model}', not '{problem.name}'")
         return g.costate0, g.tf, g.state0, g.multipliers, g.arcs, f"--guess {args.guess} ({_digest(args.guess)})"
-    file = shipped_guess(problem.name)
+    file = shipped_guess(problem)
     if file:
         g = load_guess(shipped(file), problem)
         return g.costate0, g.tf, g.state0, g.multipliers, g.arcs, f"shipped {file}"
@@ -279,9 +284,7 @@ def run_regularized(args: argparse.Namespace, problem, values: dict, name: str) 
     params = problem.parameter_values(member_parameters(member))
     given = {problem.canonical(k.split("=", 1)[0].strip()): values[problem.canonical(k.split("=", 1)[0].strip())]
              for k in args.set}
-    for opt, alias in (("inertia", "inertia"), ("u3_bound", "u3_bound")):
-        if getattr(args, opt, None) is not None:
-            given[problem.canonical(alias)] = getattr(args, opt)
+    given.update(flag_values(args, problem))
     for k, v in given.items():
         if abs(params[k] - v) > 1e-12 * max(1.0, abs(v)):
             raise InputError(f"the start member is at {k} = {params[k]:g}, not {v:g}: a regularized run starts at "

@@ -26,19 +26,28 @@ from ..solution.extremal import Extremal
 from ..solution.guess import load_guess
 from ..solver import STRATEGIES
 from ..solver import solve as globalized_solve
-from .options import MAX_SEGMENTS, add_problem_options, check_outputs, grid_size, problem_values, segments, tolerance
+from .options import (
+    MAX_SEGMENTS,
+    CommandModel,
+    add_problem_options,
+    check_outputs,
+    grid_size,
+    problem_values,
+    segments,
+    tolerance,
+)
 from .output import annotate_branch, report
 from .solve_singular import add_options as add_singular_options
 from .solve_singular import run as run_singular
 from .transcribe import run_from_transcription
 
 
-def add_parser(sub) -> None:
+def add_parser(sub, model: CommandModel | None = None) -> None:
     p = sub.add_parser("solve", help="solve the shooting equations from a guess (the default command)",
                        description="Solve the shooting equations of a problem from a guess (or from a "
                                    "transcription) and print the extremal: its arcs as in the paper's Table 1, "
                                    "t_f, the cost, lambda(0) and the measured necessary conditions.")
-    add_problem_options(p)
+    add_problem_options(p, model)
     p.add_argument("--guess", metavar="FILE", help="JSON with costate0 (and tf if free); any Extremal JSON "
                                                    "(default: the shipped start, else a transcription)")
     p.add_argument("--multiple-shooting", type=segments, default=None, metavar="N",
@@ -73,7 +82,7 @@ def _start(args: argparse.Namespace, problem, values):
         if g.model and g.model != problem.name:
             raise InputError(f"guess is for model '{g.model}', not '{problem.name}'")
         return g
-    name = shipped_guess(problem.name)
+    name = shipped_guess(problem)
     if name:
         g = load_guess(shipped(name), problem)
         start_values = problem.parameter_values(g.parameters)

@@ -26,9 +26,6 @@ from ..singular.regularization import control_index
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import positive_float, problem_values
 
-#: the paper's t_f at I = 0.12 (the transcription with 10^4 points), shown next to the limit
-PAPER_TF = {("underwater_vehicle", (("I", 0.12),)): 9.254699}
-
 
 def add_options(p: argparse.ArgumentParser) -> None:
     """--singular CONTROL, --eps-min, --jsonl, --bang-singular (the bang-singular case)."""
@@ -44,11 +41,6 @@ def add_options(p: argparse.ArgumentParser) -> None:
                    help="also shoot the finite bang-singular structure of the last member (u = u_sing on its "
                         "singular arcs, junction conditions at the entries; least squares when over-determined) "
                         "and report it under 'bang_singular'")
-
-
-def _key(problem, values: Mapping[str, float]) -> tuple:
-    changed = tuple(sorted((k, v) for k, v in values.items() if v != problem.defaults.get(k)))
-    return problem.name, changed
 
 
 def _start(args: argparse.Namespace, problem, values: Mapping[str, float]) -> tuple[dict | None, str]:
@@ -123,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--eps-min must be < the start's eps = {shoot.eps:g}")
     sol = solve_singular(flow, i, shoot, z, args.eps_min, continuation=eps_continuation(), jsonl=args.jsonl,
                          bang_singular=bool(getattr(args, "bang_singular", False)),
-                         reference_tf=PAPER_TF.get(_key(problem, values)), log=say,
+                         reference_tf=problem.data.reference(problem, values), log=say,
                          start={"source": str(source), "eps": shoot.eps})
     return report(sol, args, problem)
 

@@ -22,7 +22,15 @@ from ..io import remove_stale, write_json
 from ..problem.statement import Problem
 from ..solution.structure import Structure
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
-from .options import add_problem_options, check_outputs, number, positive_float, positive_int, problem_values
+from .options import (
+    CommandModel,
+    add_problem_options,
+    check_outputs,
+    number,
+    positive_float,
+    positive_int,
+    problem_values,
+)
 from .output import report
 from .solve_singular import run_transcription
 
@@ -81,12 +89,12 @@ def add_transcription_options(p: argparse.ArgumentParser) -> None:
                         "cells, else none)")
 
 
-def add_parser(sub) -> None:
+def add_parser(sub, model: CommandModel | None = None) -> None:
     p = sub.add_parser("transcribe", help="direct transcription (Heun + IPOPT) and its structure",
                        description="Solve the Heun transcription of a problem by IPOPT (mesh refinement coarse to "
                                    "fine), detect the structure of every control (bang, singular, smooth, saturated "
                                    "arcs) and estimate lambda(0).")
-    add_problem_options(p)
+    add_problem_options(p, model)
     add_transcription_options(p)
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
     p.add_argument("--arrays", action="store_true",

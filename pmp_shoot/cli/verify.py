@@ -9,10 +9,10 @@ extremal with smooth (regularized, singular) controls: the conjugate (focal) tim
 Jacobi fields, and the verdict "local minimum" / "not a local minimum" (`pmp_shoot.analysis`).
 
 The extremal is ``--extremal FILE`` (any Extremal JSON, or a guess with costate0 and tf), else
-the start the package ships for the problem (the paper's I = 2 costates for the underwater
-vehicle), else lambda(0) = 0 with the problem's t_f guess.  Exit 0: everything converged and the
-sufficient conditions hold; 1: something did not converge or a sufficient condition fails (e.g. a
-conjugate time in (0, t_f)); 2: bad input; 3: pmp_shoot could not do it.
+the start the problem's model declares (``ModelData.start``: for the underwater vehicle the
+paper's I = 2 costates), else lambda(0) = 0 with the problem's t_f guess.  Exit 0: everything
+converged and the sufficient conditions hold; 1: something did not converge or a sufficient
+condition fails (e.g. a conjugate time in (0, t_f)); 2: bad input; 3: pmp_shoot could not do it.
 """
 
 from __future__ import annotations
@@ -30,25 +30,29 @@ from ..shooting.solve import shoot, solve_guess
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict, load_guess
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
-from .options import add_problem_options, check_outputs, problem_values
+from .options import CommandModel, add_problem_options, check_outputs, given_parameters, problem_values
 
 SCHEMA = "pmp_shoot.verify/1"
-#: default sensitivity parameters per problem (others: all parameters)
-SENSITIVITY = {"underwater_vehicle": ("I", "b3", "xf")}
 
 
-def add_parser(sub) -> None:
+def _sensitivity_help(model: CommandModel | None) -> str:
+    problem = model.help_problem if model is not None else None
+    names = problem.data.sensitivity if problem is not None else None
+    default = (f"{','.join(names)} for the {problem.data.title or problem.name}, else all parameters" if names
+               else "all parameters")
+    return f"comma-separated parameters for the sensitivities of a bang-bang extremal (default: {default})"
+
+
+def add_parser(sub, model: CommandModel | None = None) -> None:
     p = sub.add_parser("verify", help="second-order sufficient conditions, conjugate points, sensitivities",
                        description="Verify an extremal: for a bang-bang one the arc-duration KKT point, the "
                                    "projected Hessian (SSC), the strict bang-bang property and the parametric "
                                    "sensitivities of the switching times; for a smooth one its conjugate times.")
-    add_problem_options(p)
+    add_problem_options(p, model)
     p.add_argument("--extremal", metavar="FILE",
                    help="Extremal JSON (or a guess: costate0, tf); default: the shipped start of the problem, "
                         "else lambda(0) = 0")
-    p.add_argument("--sensitivity", metavar="NAMES", default=None,
-                   help="comma-separated parameters for the sensitivities of a bang-bang extremal "
-                        "(default: I,b3,xf for the underwater vehicle, else all parameters)")
+    p.add_argument("--sensitivity", metavar="NAMES", default=None, help=_sensitivity_help(model))
     p.add_argument("--no-fd", action="store_true", help="skip the finite-difference check of the sensitivities")
     p.add_argument("--json", metavar="OUT", help="write the report as JSON (schema pmp_shoot.verify/1)")
     p.add_argument("--quiet", action="store_true", help="print only the summary line")
@@ -110,7 +114,7 @@ def _load_extremal(path: str, problem):
 def _default_start(problem, values):
     """(Extremal to verify, where it came from): the shipped start solved, else lambda(0) = 0."""
     flow = HamiltonianFlow(problem, values)
-    name = shipped_guess(problem.name)
+    name = shipped_guess(problem)
     if name:
         g = load_guess(shipped(name), problem)
         ext = solve_guess(flow, g.costate0, g.tf, arcs=g.arcs)
@@ -124,11 +128,7 @@ def _default_start(problem, values):
 
 def _explicit(args: argparse.Namespace, problem) -> set[str]:
     """The parameters given on the command line (they override an extremal file's)."""
-    out = {problem.canonical(item.split("=", 1)[0].strip()) for item in args.param or [] if "=" in item}
-    for option, alias in (("inertia", "inertia"), ("u3_bound", "u3_bound")):
-        if getattr(args, option, None) is not None:
-            out.add(problem.canonical(alias))
-    return out
+    return given_parameters(args, problem)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
     if args.sensitivity is not None:
         names = [s.strip() for s in args.sensitivity.split(",") if s.strip()]
     else:
-        names = list(SENSITIVITY.get(problem.name, problem.parameter_names))
+        names = list(problem.data.sensitivity or problem.parameter_names)     # what the model declares
     names = [problem.canonical(k) for k in names]      # ProblemError (exit 2) for an unknown name
     if args.json:
         remove_stale(args.json)      # a failed run never leaves an earlier report looking current
@@ -208,7 +208,14 @@ def _print_conjugate(r: dict, out: TextIO) -> None:
               f"{', '.join(f'{t:.8f}' for t in p['conjugate_times']) or 'none'}", file=out)
     if c.get("degenerate"):
         print("the test matrix is singular on the whole horizon (degenerate)", file=out)
-    print(f"verdict: {c['reason']}", file=out)
+    cv = r.get("convexity")
+    if cv is None:
+        print(f"verdict: {c['reason']}", file=out)
+        return
+    print(f"Jacobi fields: {c['reason']}", file=out)
+    print(f"{cv['test']}: {'applies' if cv['applies'] else 'does not apply'} ({cv['reason']}); maximum "
+          f"condition residual {cv['maximum_condition']:.2g} (<= 1e-8 needed)", file=out)
+    print(f"verdict: {cv['verdict']}", file=out)
 
 
 def _print_ssc(r: dict, out: TextIO) -> None:

@@ -40,7 +40,8 @@ class Transcription(Result):
     (``control_times``); ``hamiltonian`` (N,) the discrete H (about 0 for a free t_f);
     ``multipliers`` (N, n) the defect multipliers mu_k; ``nu`` the estimate of the terminal
     manifold's multipliers; ``cost`` g(x_N) + sum ell_k (without the smoothing term);
-    ``history`` one entry per solve of the mesh refinement.
+    ``history`` one entry per solve of the mesh refinement; ``cost_bias`` a bound, per unit of
+    time, of L minus the running cost minimized (the smoothing of L1 and norm costs).
     """
 
     SCHEMA: ClassVar[str] = "pmp_shoot.transcription/2"
@@ -68,6 +69,7 @@ class Transcription(Result):
     history: list[dict] = field(default_factory=list)
     control_scheme: str = "cell"
     smoothing: float = 0.0
+    cost_bias: float = 0.0
     problem: Any = field(default=None, repr=False, compare=False, metadata={"json": False})
 
     @property
@@ -125,6 +127,7 @@ class Transcription(Result):
                 "seconds": float(self.seconds), "constraint_violation": float(self.constraint_violation),
                 "costate0": [float(v) for v in self.costate0], "state0": [float(v) for v in self.state0],
                 "nu": [float(v) for v in self.nu], "smoothing": float(self.smoothing),
+                "cost_bias": float(self.cost_bias),
                 "hamiltonian_range": [float(ham.min()), float(ham.max())] if ham.size else [],
                 "history": list(self.history)}
 
@@ -220,7 +223,8 @@ def from_dict(d: Mapping[str, Any], problem: Problem) -> Transcription:
         switching=S, hamiltonian=ham, lower=data.lo, upper=data.hi,
         constraint_violation=float(d.get("constraint_violation", 0.0)), cost=float(d.get("cost", tf)),
         tf_free=bool(d.get("tf_free", problem.tf_free)), multipliers=Lam[1:].copy(), nu=nu, history=hist,
-        control_scheme=scheme, smoothing=float(d.get("smoothing", 0.0)), problem=problem)
+        control_scheme=scheme, smoothing=float(d.get("smoothing", 0.0)),
+        cost_bias=float(d.get("cost_bias", 0.0)), problem=problem)
 
 
 # ----------------------------------------------------------------------------------------------

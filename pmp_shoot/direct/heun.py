@@ -31,6 +31,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import InputError
+from ..problem.derivation import derive
 from ..problem.statement import Problem
 
 CONTROL_SCHEMES = ("cell", "nodal")
@@ -77,7 +78,10 @@ class HeunFunctions:
     (r rows), ``step(x, u, h) -> (x_next, ell)`` (cell controls) and ``step_nodal(x, u0, u1, h)
     -> (x_next, ell)`` (nodal controls); ``lagrange_constant`` is L when it is a number (then ell
     = L h and the cost state is not needed), else None; ``control_jacobian(x, u)`` is df/du
-    (n x m, for the default t_f guess).
+    (n x m, for the default t_f guess); ``path(u)`` the constraints c(u) <= 0 the control laws
+    need beyond the box bounds (``path_rows`` of them: a Euclidean ball's ||u_B||^2 - r^2), None
+    if there are none; ``cost_bias`` a bound, per unit of time, of L minus the running cost the
+    NLP minimizes (the laws' smoothing of non-smooth costs, `ControlLaw.transcription_bias`).
     """
 
     n: int
@@ -91,6 +95,9 @@ class HeunFunctions:
     step_nodal: Any
     control_jacobian: Any
     lagrange_constant: float | None
+    path: Any = None
+    path_rows: int = 0
+    cost_bias: float = 0.0
 
     def stepper(self, controls: str) -> Any:
         return self.step_nodal if scheme_offset(controls) else self.step
@@ -109,7 +116,16 @@ def heun_functions(problem: Problem, values: Mapping[str, float]) -> HeunFunctio
     xs = [x[k] for k in range(n)]
     uu = [u[i] for i in range(m)]
     dyn = [sp.sympify(e).subs(subs) for e in problem.dynamics]
-    lag = sp.sympify(problem.lagrange).subs(subs)
+    laws = derive(problem).laws
+    data = problem.numeric(values)
+    lagrange = sp.sympify(problem.lagrange)
+    bias = 0.0
+    for j, law in enumerate(laws):      # each law's treatment of a non-smooth cost in the NLP
+        width = float(data.hi[j] - data.lo[j]) if np.isfinite(data.hi[j] - data.lo[j]) else 1.0
+        lagrange = law.transcription_cost(lagrange, width)
+        bias += float(sp.sympify(law.transcription_bias(width)).subs(subs))
+    lag = lagrange.subs(subs)
+    path_exprs = [sp.sympify(c).subs(subs) for law in laws for c in law.transcription_constraints()]
     F = ca.Function("F", [x, u], [ca.vertcat(*_to_casadi(dyn, args, xs + uu))], ["x", "u"], ["f"])
     L = ca.Function("L", [x, u], [_to_casadi([lag], args, xs + uu)[0]], ["x", "u"], ["L"])
     g = _to_casadi([sp.sympify(problem.mayer).subs(subs)], problem.states, xs)[0]
@@ -133,7 +149,11 @@ def heun_functions(problem: Problem, values: Mapping[str, float]) -> HeunFunctio
     k2n = F(xa, u1)
     step_nodal = ca.Function("heun_nodal", [x, u, u1, h], [x + h / 2 * (k1 + k2n), ell(L(x, u), L(xa, u1))],
                              ["x", "u0", "u1", "h"], ["x_next", "ell"])
-    return HeunFunctions(n, m, len(psi), F, L, mayer, manifold, step, step_nodal, jac_u, const)
+    path = None
+    if path_exprs:
+        path = ca.Function("path", [u], [ca.vertcat(*_to_casadi(path_exprs, us, uu))], ["u"], ["c"])
+    return HeunFunctions(n, m, len(psi), F, L, mayer, manifold, step, step_nodal, jac_u, const, path, len(path_exprs),
+                         bias)
 
 
 def integrate_controls(fns: HeunFunctions, x0: np.ndarray, U: np.ndarray, h: float, controls: str

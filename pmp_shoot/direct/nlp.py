@@ -249,6 +249,8 @@ def heun_nlp(fns: HeunFunctions, data: Any, grid: int, controls: str, smoothing:
     cons = [ca.vec(defects)] + ([ca.vec(Hs[:, 1:] - Hs[:, :-1])] if tf_free and N > 1 else [])
     if fns.r:
         cons.append(fns.manifold(X[:, -1]))
+    if fns.path is not None:        # the laws' control constraints c(u_k) <= 0, at every control point
+        cons.append(ca.vec(fns.path.map(nU)(U)))
     return HeunNLP(fns, NLPLayout(n, m, N, nodal, tf_free, fns.r), x, X, U, Hs, cost, objective, ca.vertcat(*cons),
                    weights, None if tf_free else float(data.tf) / N)
 
@@ -301,8 +303,13 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
     opts: dict[str, Any] = {"ipopt.tol": tol, "ipopt.acceptable_tol": max(tol * 1e3, 1e-6),
                             "ipopt.max_iter": int(max_iter), "ipopt.linear_solver": "mumps", "ipopt.print_level": 0,
                             "ipopt.sb": "yes", "print_time": False, "ipopt.mu_strategy": "adaptive"}
-    args: dict[str, Any] = {"x0": np.concatenate(x0), "lbx": lbx, "ubx": ubx, "lbg": 0.0, "ubg": 0.0}
     ng_extra = nlp.layout.n_step_rows
+    n_path = fns.path_rows * nU
+    lbg, ubg = np.zeros(nlp.layout.ng + n_path), np.zeros(nlp.layout.ng + n_path)
+    lbg[nlp.layout.ng:] = -np.inf
+    args: dict[str, Any] = {"x0": np.concatenate(x0), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+    if n_path:
+        derivatives = "casadi"      # the cell-by-cell assembly knows the defects, steps and manifold only
     if guess.multipliers is not None and np.shape(guess.multipliers) == (N, n):
         push = 1e-9
         opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": push,
@@ -311,7 +318,7 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
                      "ipopt.mu_init": warm_mu})
         nu0 = np.zeros(fns.r) if guess.nu is None or np.size(guess.nu) != fns.r else -np.asarray(guess.nu, float)
         args["lam_g0"] = np.concatenate([np.asarray(guess.multipliers, float).T.ravel(order="F"),
-                                         np.zeros(ng_extra), nu0])
+                                         np.zeros(ng_extra), nu0, np.zeros(n_path)])
         if guess.switching is not None and np.shape(guess.switching) == (nU, m):
             weight = np.full(nU, guess.tf / N)          # lam_x(u_j) = sigma_j omega_j
             if nodal:
@@ -343,8 +350,9 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
     tf_v = float(np.sum(xs[nX + m * nU:])) if tf_free else float(data.tf)
     lam_g = np.asarray(sol["lam_g"]).ravel()
     mu = lam_g[:n * N].reshape((n, N), order="F").T.copy()
-    nu = -lam_g[n * N + ng_extra:].copy()
+    nu = -lam_g[n * N + ng_extra:nlp.layout.ng].copy()
     gv = np.asarray(sol["g"]).ravel()
+    gv = np.concatenate([gv[:nlp.layout.ng], np.maximum(gv[nlp.layout.ng:], 0.0)])
     viol = float(np.max(np.abs(gv))) if gv.size else 0.0
     costates, sigma, ham = costate_estimates(fns, Xv, Uv, mu, tf_v / N, bool(nodal))
     history = [{"grid": N, "status": status, "iterations": iters, "tf": tf_v, "seconds": seconds,
@@ -356,4 +364,4 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
         t=np.linspace(0.0, tf_v, N + 1), states=Xv, controls=Uv, costates=costates, switching=sigma,
         hamiltonian=ham, lower=data.lo.copy(), upper=data.hi.copy(), constraint_violation=viol,
         cost=float(cost_fn(xs)), tf_free=tf_free, multipliers=mu, nu=nu, history=history, control_scheme=controls,
-        smoothing=float(smoothing), problem=problem)
+        smoothing=float(smoothing), cost_bias=float(fns.cost_bias), problem=problem)

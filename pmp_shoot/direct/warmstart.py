@@ -134,11 +134,13 @@ def shoot_arc_structure(flow: HamiltonianFlow, tr: Transcription, st: Structure,
 
 
 def consistent(ext: Extremal, tr: Transcription, factor: float = 1.0) -> bool:
-    """Whether a shot extremal can be the transcription's: costs within ``factor`` h max(1, |cost|).
+    """Whether a shot extremal can be the transcription's: costs within ``factor`` h max(1, |cost|)
+    (plus t_f times the transcription's ``cost_bias``, where it smoothed an L1 or norm cost).
     The discretization error is O(h^2); a route that converges farther away has found another
     extremal (the vehicle at I = 0.12, |u3| <= 0.08, N = 1000: 10.0436 from a transcription at
     9.7414, when shooting from lambda(0) alone).  Nearby extremals (within h) are not told apart."""
-    return abs(ext.cost - tr.cost) <= factor * tr.h * max(1.0, abs(tr.cost))
+    bias = float(getattr(tr, "cost_bias", 0.0)) * float(tr.tf)
+    return abs(ext.cost - tr.cost) <= factor * tr.h * max(1.0, abs(tr.cost)) + bias
 
 
 def _failed(flow: HamiltonianFlow, tr: Transcription, reason: str) -> Extremal:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import atexit
 import hashlib
 import importlib.util
+import inspect
 import os
 import pickle
 import re
@@ -35,7 +36,7 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import PmpError
-from ..problem import codegen, derivation, singular, statement
+from ..problem import codegen, derivation, laws, singular, statement
 from ..problem.derivation import derive
 from ..problem.statement import Problem
 
@@ -56,7 +57,23 @@ _LOADED: dict[str, ModuleType] = {}
 _WARNED: set[str] = set()
 _PRIVATE: list[Path] = []
 #: the sources that turn a problem into code, as imported: part of the cache key
-_GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen))
+_GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen, laws))
+
+
+def _law_sources(problem: Problem) -> str:
+    """The sources of the law classes a statement names itself (a user's class, or one registered
+    by name): they shape the kernels as the generator does.  A class whose source cannot be read
+    is keyed by its module, name and id (compiled afresh in every process)."""
+    out = []
+    for c in problem.controls:
+        cls = c.law if laws.is_law_class(c.law) else laws.registered_law(c.law) if c.law != "auto" else None
+        if cls is None or cls.__module__ == laws.__name__:
+            continue
+        try:
+            out.append(inspect.getsource(cls))
+        except (OSError, TypeError):
+            out.append(f"{cls.__module__}.{cls.__qualname__}@{id(cls)}")
+    return "\n".join(out)
 
 
 def _warn(message: str) -> None:
@@ -99,12 +116,14 @@ def cache_dir() -> Path:
 
 
 def cache_key(problem: Problem) -> str:
-    """Hash of the problem's fingerprint, the generator's and the templates' sources, numba."""
+    """Hash of the problem's fingerprint, the sources of the generator, of the law classes the
+    statement names and of the templates, numba's and Python's versions."""
     import numba
 
     here = Path(__file__).parent
     templates = "".join((here / t).read_text() for t in _TEMPLATES)
-    text = "\n".join([problem.fingerprint(), _GENERATOR, templates, numba.__version__, sys.version])
+    text = "\n".join([problem.fingerprint(), _law_sources(problem), _GENERATOR, templates, numba.__version__,
+                      sys.version])
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

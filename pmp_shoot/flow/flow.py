@@ -167,13 +167,46 @@ class HamiltonianFlow:
         """The symbolic derivation (sympy; computed on first use, not needed to integrate)."""
         return derive(self.problem)
 
+    def branch(self, control: int, sigma: Sequence[int]) -> tuple[float | None, str]:
+        """The branch of ``control``'s law taken under the branch signs ``sigma``: its constant
+        value (None where the control is a feedback u(y)) and the arc kind it produces."""
+        for conds, value, arc, _ in self.kernels.CONTROL_BRANCHES[control]:
+            if all(sg * sigma[k] > 0 for k, sg in conds):
+                if value == "upper":
+                    return float(self.hi[control]), arc
+                if value == "lower":
+                    return float(self.lo[control]), arc
+                return value, arc
+        raise AssertionError("a law's last branch holds unconditionally")   # pragma: no cover
+
+    def maximum_violation(self, Y: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Per row and control: <= 0 where the controls U maximize H at Y under their laws
+        (> 0: by how much the maximum condition fails), `pmp_shoot.problem.laws.ControlLaw.violation`."""
+        Y = np.ascontiguousarray(Y, dtype=float)
+        U = np.ascontiguousarray(U, dtype=float)
+        out = np.empty((len(Y), self.m))
+        self.kernels.maximum_violation_grid(Y, U, self.p, out)
+        return out
+
+    def legendre(self, Y: np.ndarray) -> np.ndarray | None:
+        """d2H/du_j2 at the rows of Y for the smooth controls whose concavity depends on y
+        (`LEGENDRE_CONTROLS`); None if there are none."""
+        controls = self.kernels.LEGENDRE_CONTROLS
+        if not controls:
+            return None
+        Y = np.ascontiguousarray(Y, dtype=float)
+        out = np.empty((len(Y), len(controls)))
+        for r in range(len(Y)):
+            self.kernels.legendre_hessian(Y[r], self.p, out[r])
+        return out
+
     def control_events(self, control: int) -> tuple[int, ...]:
         """The event indices of a control (a bang control's switch; a smooth one's saturations)."""
         return self._control_events[control]
 
     def _set_values(self, values: dict[str, float], eps: float | None) -> None:
         smooth = self.kernels.SMOOTH_CONTROLS
-        if smooth:
+        if smooth and not self.kernels.LEGENDRE_CONTROLS:       # else checked along each extremal
             hess = np.empty((len(smooth), len(smooth)))
             self.kernels.smooth_hessian(np.append([values[n] for n in self.problem.parameter_names], 0.0), hess)
             if not (np.all(np.isfinite(hess)) and np.linalg.eigvalsh(0.5 * (hess + hess.T)).max() < 0):

@@ -13,43 +13,26 @@ from pathlib import Path
 import numpy as np
 
 from ..flow.flow import HamiltonianFlow
-from ..shooting.assembly import ArcMode
-from ..shooting.formulations import Segment
 from ..solution.extremal import Extremal
-from ..solution.measure import trajectory
+from ..solution.trajectory import DenseTrajectory, segments_of
 from .figures import literal, pyplot, save_figure, tex
 
 
-def _segments(ext: Extremal, flow: HamiltonianFlow) -> list[Segment]:
-    """The segments an Extremal was shot on (nodes or mode changes), for re-integration."""
-    extra = ext.extra
-    if extra.get("segments"):
-        return [Segment(s["t0"], s["t1"], np.asarray(s["y0"], float),
-                        ArcMode(mode=tuple(s["mode"]) if s.get("mode") is not None else None))
-                for s in extra["segments"]]
-    y0 = np.concatenate([ext.state0, ext.costate0])
-    if extra.get("node_values"):
-        fr = extra["node_fractions"]
-        starts = [y0] + [np.asarray(v, float) for v in extra["node_values"]]
-        return [Segment(a * ext.tf, b * ext.tf, y) for a, b, y in zip(fr[:-1], fr[1:], starts)]
-    return [Segment(0.0, ext.tf, y0)]
-
-
-def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoints: int = 3001) -> Path:
-    """Write the figure of ``ext`` to ``path`` (atomically; the format from its suffix)."""
+def extremal_figure(ext: Extremal, flow: HamiltonianFlow | None = None, *, path: str | Path | None = None,
+                    npoints: int = 3001):
+    """The figure of ``ext`` on ``npoints`` times of [0, t_f] (its dense trajectory: the segments
+    it was shot on, each from its own start value, the controls and switching functions on each
+    segment's own modes; an unconverged one as far as it integrates), laid out and closed in
+    pyplot; with ``path`` also written there atomically.  The flow of ``ext``'s problem by default
+    (``flow``: one already built)."""
     plt = pyplot()
-    pr = flow.problem
-    segs = _segments(ext, flow)
-    tr = trajectory(flow, segs, npoints)
-    t, Y = tr.t, tr.y
-    ok = np.all(np.isfinite(Y), axis=1)
-    t, Y = t[ok], Y[ok]
-    S = np.tile(tr.sigma_start, (len(t), 1))
-    sigma = tr.sigma_start.copy()
-    for sw in tr.switches:
-        sigma[sw.event] *= -1
-        S[t > sw.t] = sigma
-    g = flow.grid(Y, S, segs[0].arc.mode)
+    dense = ext.dense() if flow is None else DenseTrajectory(flow, segments_of(ext, flow))
+    fl = dense.flow
+    pr = fl.problem
+    t = np.linspace(0.0, dense.tf, max(2, int(npoints)))
+    t = t[dense.valid(t)]                       # an unconverged extremal: as far as it integrates
+    g = dense.evaluate(t)
+    Y = g["y"]
     names = pr.state_names
     planar = "x" in names and ("z" in names or "y" in names)
     n, m = pr.n, pr.m
@@ -58,7 +41,7 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
     for j in range(m):
         ax = axes[0, j]
         ax.plot(t, g["u"][:, j], lw=1.4, color="C0", drawstyle="steps-post")
-        for b in (flow.lo[j], flow.hi[j]):
+        for b in (fl.lo[j], fl.hi[j]):
             if np.isfinite(b):
                 ax.axhline(b, color="0.6", lw=0.8, ls="--")
         ax.set_title(f"control {tex(pr.control_names[j])}")
@@ -108,4 +91,15 @@ def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoint
     cost = f", cost {ext.cost:.8g}" if not pr.minimum_time else ""
     fig.suptitle(f"{literal(pr.description or pr.name)}: $t_f$ = {ext.tf:.10g}{cost}, "
                  f"{len(ext.arcs)} arcs ({'converged' if ext.converged else 'NOT converged'})")
-    return save_figure(fig, path, rect=(0, 0, 1, 0.96))
+    if path is not None:
+        save_figure(fig, path, rect=(0, 0, 1, 0.96))
+    else:
+        fig.tight_layout(rect=(0, 0, 1, 0.96))
+        plt.close(fig)
+    return fig
+
+
+def plot_extremal(ext: Extremal, flow: HamiltonianFlow, path: str | Path, npoints: int = 3001) -> Path:
+    """Write the figure of ``ext`` to ``path`` (atomically; the format from its suffix)."""
+    extremal_figure(ext, flow, path=path, npoints=npoints)
+    return Path(path)

@@ -24,6 +24,8 @@ same module, which `pmp_shoot.flow.compiled` writes to disk and numba caches.
 
 from __future__ import annotations
 
+from typing import Any
+
 import sympy as sp
 from sympy.printing.pycode import pycode
 
@@ -33,12 +35,12 @@ from .singular import SingularArc, SingularArcError, analyze, regularized_law
 #: control modes of the integrator (one per control)
 MODE_STANDARD, MODE_SINGULAR, MODE_REGULARIZED = 0, 1, 2
 #: event kinds
-EVENT_SWITCH, EVENT_LOWER, EVENT_UPPER = 0, 1, 2
+EVENT_SWITCH, EVENT_LOWER, EVENT_UPPER, EVENT_ON = 0, 1, 2, 3
 #: a singular derivative larger than this (sympy operation count) ends the search for an order
 _MAX_OPS = 40000
 
-HEADER_IMPORTS = ("from math import (acos, asin, atan, atan2, copysign, cos, cosh, exp, floor, inf, "
-                  "log, pi, sin, sinh, sqrt, tan, tanh)  # noqa: F401")
+HEADER_IMPORTS = ("from math import (acos, acosh, asin, asinh, atan, atan2, atanh, copysign, cos, cosh, erf, exp, "
+                  "expm1, floor, hypot, inf, log, log1p, pi, sin, sinh, sqrt, tan, tanh)  # noqa: F401")
 
 
 def numeric_symbols(d: Derivation) -> dict[sp.Symbol, sp.Symbol]:
@@ -128,7 +130,7 @@ def kernel_source(d: Derivation) -> str:
     ev = sp.Matrix([e.function for e in d.events]) if ne else sp.zeros(0, 1)
     G = ev.jacobian(sp.Matrix(y)) if ne else sp.zeros(0, ny)
     deps = sorted({i for i, yi in enumerate(y) if any(e.function.has(yi) for e in d.events)})
-    kind_code = {"switch": EVENT_SWITCH, "lower": EVENT_LOWER, "upper": EVENT_UPPER}
+    kind_code = {"switch": EVENT_SWITCH, "lower": EVENT_LOWER, "upper": EVENT_UPPER, "on": EVENT_ON}
     cevents = [[-1, -1] for _ in range(m)]
     for k, e in enumerate(d.events):
         slot = 1 if e.kind == "upper" else 0
@@ -148,7 +150,9 @@ def kernel_source(d: Derivation) -> str:
         f"EVENT_KINDS = {tuple(e.kind for e in d.events)!r}\n"
         f"TERMINAL_KINDS = {tuple(c.kind for c in d.terminal)!r}\n"
         f"TERMINAL_LABELS = {tuple(c.label for c in d.terminal)!r}\n"
-        f"SMOOTH_CONTROLS = {tuple(law.index for law in d.laws if law.kind == 'smooth')!r}\n\n\n"]
+        f"SMOOTH_CONTROLS = {tuple(law.index for law in d.laws if law.kind == 'smooth')!r}\n"
+        f"CONTROL_BRANCHES = {_branch_table(d)!r}\n"
+        f"LEGENDRE_CONTROLS = {tuple(law.index for law in d.laws if law.legendre_hessian is not None)!r}\n\n\n"]
     parts.append(function("field", "y, u, p, out", [(f"out[{i}]", F[i]) for i in range(ny)], mp,
                           "State-costate field F(y, u) = (dH/dlambda, -dH/dx)."))
     parts.append(function("field_jac", "y, u, p, out",
@@ -188,6 +192,9 @@ def kernel_source(d: Derivation) -> str:
                           [] if hess is None else [(f"out[{r}, {c}]", hess[r, c]) for r in range(hess.rows)
                                                    for c in range(hess.cols)], mp,
                           "d2H/du2 in the smooth controls (independent of y; must be negative definite)."))
+    leg = [law.legendre_hessian for law in d.laws if law.legendre_hessian is not None]
+    parts.append(function("legendre_hessian", "y, p, out", [(f"out[{r}]", e) for r, e in enumerate(leg)], mp,
+                          "d2H/du_j2 of the smooth controls whose concavity depends on y (< 0 required)."))
     parts += _control_laws(d, mp, arcs)
     parts += _singular(d, mp, arcs)
     parts += _terminal(d, mp)
@@ -196,18 +203,81 @@ def kernel_source(d: Derivation) -> str:
     return "".join(parts)
 
 
+def branch_plan(d: Derivation) -> list[list[tuple[tuple[tuple[int, int], ...], Any, str, bool]]]:
+    """Per control, its law's branches as (conditions, value, arc kind, varies): conditions are
+    (event index, sign) pairs that must all hold (sign * sigma_k > 0), ``value`` is "lower",
+    "upper", a number or an expression in (y, p), ``varies`` whether the value depends on y."""
+    plan = []
+    for law in d.laws:
+        rows = []
+        for br in law.branches():
+            conds = tuple((d.events.index(e), int(sg)) for e, sg in br.when)
+            value = br.value
+            if not isinstance(value, str):
+                value = sp.sympify(value)
+                if value.is_number:
+                    value = float(value)
+            rows.append((conds, value, br.arc, not law.is_constant(br.value)))
+        plan.append(rows)
+    return plan
+
+
+def _branch_table(d: Derivation) -> tuple:
+    """`branch_plan` as plain data for the flow: per control, (conditions, value, arc kind,
+    varies) with value "lower", "upper", a number, or None where it is a feedback."""
+    return tuple(tuple((conds, value if isinstance(value, (str, float)) else None, arc, varies)
+                       for conds, value, arc, varies in rows) for rows in branch_plan(d))
+
+
+def _cond(conds: tuple[tuple[int, int], ...], sigma: str) -> str:
+    """The test that every (event, sign) pair holds, on scalars ``s_k`` or on ``sigma[k]``."""
+    def one(k: int, sg: int) -> str:
+        v = f"s_{k}" if sigma == "s" else f"sigma[{k}]"
+        return f"{v} > 0" if sg > 0 else f"{v} < 0"
+    return " and ".join(one(k, sg) for k, sg in conds)
+
+
+def _negated(conds: tuple[tuple[int, int], ...], sigma: str) -> str:
+    if len(conds) == 1:
+        return _cond(((conds[0][0], -conds[0][1]),), sigma)
+    return f"not ({_cond(conds, sigma)})"
+
+
+def _active(rows: list, b: int, sigma: str) -> list[str]:
+    """The tests under which branch ``b`` is the one taken (its own, and every earlier one failing)."""
+    out = [_negated(rows[e][0], sigma) for e in range(b) if rows[e][0]]
+    if rows[b][0]:
+        out.append(_cond(rows[b][0], sigma))
+    return out
+
+
+def _value_code(i: int, b: int, value: Any, scalars: bool) -> str:
+    if value == "upper":
+        return f"hi_{i}" if scalars else f"hi[{i}]"
+    if value == "lower":
+        return f"lo_{i}" if scalars else f"lo[{i}]"
+    if isinstance(value, float):
+        return repr(value)
+    return f"control_{i}_{b}(y, p)"
+
+
 def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list[str]:
-    """set_controls, control_jacobian, and the smooth and regularized laws with gradients."""
+    """The laws' branch values with their gradients, set_controls, control_jacobian, the
+    regularized laws and the maximum-condition residuals."""
     y = d.y
     out: list[str] = []
-    smooth = {law.index: law.unconstrained for law in d.laws if law.kind == "smooth"}
+    plan = branch_plan(d)
     reg = {law.index: regularized_law(d, law.index) for law in d.laws if law.kind == "bang"}
-    for i, w in smooth.items():
-        out.append(function(f"smooth_control_{i}", "y, p", [("v", w)], mp,
-                            f"Interior law of the smooth control {d.u[i]}: the maximizer of H.", returns="v"))
-        out.append(function(f"smooth_control_grad_{i}", "y, p, out",
-                            [(f"out[{j}]", sp.diff(w, y[j])) for j in range(len(y))], mp,
-                            f"Gradient of the interior law of {d.u[i]}.", zero="out"))
+    for i, rows in enumerate(plan):
+        for b, (_, value, arc, varies) in enumerate(rows):
+            if isinstance(value, (str, float)):
+                continue
+            out.append(function(f"control_{i}_{b}", "y, p", [("v", value)], mp,
+                                f"{d.u[i]} on its {arc} branch ({d.laws[i].kind} law).", returns="v"))
+            if varies:
+                out.append(function(f"control_grad_{i}_{b}", "y, p, out",
+                                    [(f"out[{j}]", sp.diff(value, y[j])) for j in range(len(y))], mp,
+                                    f"Gradient of {d.u[i]} on its {arc} branch.", zero="out"))
     for i, (law, psi) in reg.items():
         out.append(function(f"regularized_control_{i}", "y, p", [("v", law)], mp,
                             f"Regularized law of {d.u[i]} (eps = p[NP - 1]).", returns="v"))
@@ -218,12 +288,19 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list
                             f"Regularization penalty psi({d.u[i]}).", returns="v"))
     out.append(_dispatch("penalty", "u, p", {i: f"penalty_{i}(u, p)" for i in reg}, "0.0",
                          "psi(u_i) of a regularized control (0 for others)."))
-    out += _branch_functions(d, reg, arcs, special=False)
-    out += _branch_functions(d, reg, arcs, special=True)
+    out.append(function("maximum_violation", "y, u, p, out",
+                        [(f"out[{j}]", law.violation(d.u[j])) for j, law in enumerate(d.laws)], mp,
+                        "Per control: <= 0 where u maximizes H under its law (> 0: the violation)."))
+    out.append("@njit(cache=True)\ndef maximum_violation_grid(Y, U, p, OUT):\n"
+               "    \"\"\"`maximum_violation` at every row of Y, U.\"\"\"\n"
+               "    for r in range(Y.shape[0]):\n        maximum_violation(Y[r], U[r], p, OUT[r])\n\n\n")
+    out += _branch_functions(d, plan, reg, arcs, special=False)
+    out += _branch_functions(d, plan, reg, arcs, special=True)
     return out
 
 
-def _branch_functions(d: Derivation, reg: dict, arcs: dict[int, SingularArc], special: bool) -> list[str]:
+def _branch_functions(d: Derivation, plan: list, reg: dict, arcs: dict[int, SingularArc], special: bool
+                      ) -> list[str]:
     """``set_controls``, ``controls_vary``, ``control_jacobian`` -- with ``special`` the variants
     (suffix ``_special``) that also know the singular and regularized modes.  The integrator is
     instantiated once with each (`pmp_shoot.flow.compiled`), so that a process that only needs
@@ -232,24 +309,25 @@ def _branch_functions(d: Derivation, reg: dict, arcs: dict[int, SingularArc], sp
     reg = reg if special else {}
     arcs = arcs if special else {}
     out: list[str] = []
-    out.append(_special_set_controls(d, reg, arcs) if special else _standard_set_controls(d))
+    out.append(_special_set_controls(d, plan, reg, arcs) if special else _standard_set_controls(d, plan))
     # control_jacobian: J += dF/du_i (x) grad u_i for the controls that vary with y
     text = (f"@njit(cache=True)\ndef control_jacobian{sfx}(y, u, p, sigma, mode, J, Bu, du):\n"
             "    \"\"\"Add to J (dF/dy at fixed u) the terms of the controls that vary with y; False if none.\"\"\"\n"
             "    active = False\n")
-    for law in d.laws:
-        i = law.index
+    vary_conds = []
+    for i, rows in enumerate(plan):
         branches = []
-        if law.kind == "smooth":
-            ev = d.event_indices(i)
-            conds = [f"mode[{i}] == {MODE_STANDARD}"]
-            for k in ev:
-                conds.append(f"sigma[{k}] > 0" if d.events[k].kind == "lower" else f"sigma[{k}] < 0")
-            branches.append((" and ".join(conds), f"smooth_control_grad_{i}(y, p, du)"))
+        for b, (_, _, _, varies) in enumerate(rows):
+            if varies:
+                cond = " and ".join([f"mode[{i}] == {MODE_STANDARD}"] + _active(rows, b, "sigma"))
+                branches.append((cond, f"control_grad_{i}_{b}(y, p, du)"))
+                vary_conds.append(f"({cond})" if " and " in cond else cond)
         if i in reg:
             branches.append((f"mode[{i}] == {MODE_REGULARIZED}", f"regularized_control_grad_{i}(y, p, du)"))
         if i in arcs:
             branches.append((f"mode[{i}] == {MODE_SINGULAR}", f"singular_control_grad_{i}(y, u, p, du)"))
+        if i in reg or i in arcs:
+            vary_conds.append(f"mode[{i}] != {MODE_STANDARD}")
         for cond, call in branches:
             text += (f"    if {cond}:\n        if not active:\n            field_du(y, u, p, Bu)\n"
                      f"            active = True\n        {call}\n"
@@ -258,48 +336,38 @@ def _branch_functions(d: Derivation, reg: dict, arcs: dict[int, SingularArc], sp
     out.append(text + "    return active\n\n\n")
     text = (f"@njit(cache=True)\ndef controls_vary{sfx}(sigma, mode):\n"
             "    \"\"\"True if some control varies with y on the current branch (not bang, not saturated).\"\"\"\n")
-    conds = []
-    for law in d.laws:
-        i = law.index
-        if law.kind == "smooth":
-            c = [f"mode[{i}] == {MODE_STANDARD}"] + [
-                f"sigma[{k}] > 0" if d.events[k].kind == "lower" else f"sigma[{k}] < 0"
-                for k in d.event_indices(i)]
-            conds.append("(" + " and ".join(c) + ")")
-        if i in reg or i in arcs:
-            conds.append(f"mode[{i}] != {MODE_STANDARD}")
-    text += f"    return {' or '.join(conds) if conds else 'False'}\n\n\n"
+    text += f"    return {' or '.join(vary_conds) if vary_conds else 'False'}\n\n\n"
     out.append(text)
     return out
 
 
-def _special_set_controls(d: Derivation, reg: dict, arcs: dict[int, SingularArc]) -> str:
+def _select(i: int, rows: list, scalars: bool, indent: str) -> list[str]:
+    """Lines choosing u_i among its branches (the first whose conditions hold)."""
+    target = f"u_{i}" if scalars else f"u[{i}]"
+    sig = "s" if scalars else "sigma"
+    if len(rows) == 1:
+        return [f"{indent}{target} = {_value_code(i, 0, rows[0][1], scalars)}"]
+    if len(rows) == 2 and len(rows[0][0]) == 1 and all(isinstance(r[1], (str, float)) for r in rows):
+        a, b = (_value_code(i, k, rows[k][1], scalars) for k in range(2))
+        return [f"{indent}{target} = {a} if {_cond(rows[0][0], sig)} else {b}"]
+    lines = []
+    for b, (conds, value, _, _) in enumerate(rows):
+        code = _value_code(i, b, value, scalars)
+        if b == len(rows) - 1:
+            lines += [f"{indent}else:", f"{indent}    {target} = {code}"] if b else [f"{indent}{target} = {code}"]
+        else:
+            lines += [f"{indent}{'if' if b == 0 else 'elif'} {_cond(conds, sig)}:", f"{indent}    {target} = {code}"]
+    return lines
+
+
+def _special_set_controls(d: Derivation, plan: list, reg: dict, arcs: dict[int, SingularArc]) -> str:
     """``set_controls_special``: the standard laws where a control's mode is standard, then the
     regularized laws, then the singular ones (which read the other controls from u)."""
     text = ("@njit(cache=True)\ndef set_controls_special(y, p, sigma, mode, lo, hi, u):\n"
             "    \"\"\"The maximizing controls at y for branch signs sigma and modes mode.\"\"\"\n")
-    for law in d.laws:
-        i = law.index
-        ev = d.event_indices(i)
+    for i, rows in enumerate(plan):
         text += f"    if mode[{i}] == {MODE_STANDARD}:\n"
-        if law.kind == "bang":
-            text += f"        u[{i}] = hi[{i}] if sigma[{ev[0]}] > 0 else lo[{i}]\n"
-        else:
-            lo_ev = [k for k in ev if d.events[k].kind == "lower"]
-            hi_ev = [k for k in ev if d.events[k].kind == "upper"]
-            cond = []
-            if lo_ev:
-                cond.append((f"sigma[{lo_ev[0]}] < 0", f"lo[{i}]"))
-            if hi_ev:
-                cond.append((f"sigma[{hi_ev[0]}] > 0", f"hi[{i}]"))
-            kw = "if"
-            for c, v in cond:
-                text += f"        {kw} {c}:\n            u[{i}] = {v}\n"
-                kw = "elif"
-            if cond:
-                text += f"        else:\n            u[{i}] = smooth_control_{i}(y, p)\n"
-            else:
-                text += f"        u[{i}] = smooth_control_{i}(y, p)\n"
+        text += "".join(line + "\n" for line in _select(i, rows, False, "        "))
         if i in reg:
             text += f"    elif mode[{i}] == {MODE_REGULARIZED}:\n        u[{i}] = regularized_control_{i}(y, p)\n"
     for i in arcs:
@@ -307,7 +375,7 @@ def _special_set_controls(d: Derivation, reg: dict, arcs: dict[int, SingularArc]
     return text + "\n\n"
 
 
-def _standard_set_controls(d: Derivation) -> str:
+def _standard_set_controls(d: Derivation, plan: list) -> str:
     """``set_controls`` of the standard instance: every control by its standard law (the flow
     calls this instance only when all modes are standard, so ``mode`` is not read).
 
@@ -316,35 +384,29 @@ def _standard_set_controls(d: Derivation) -> str:
     cosmetic: the function is inlined into every RK stage, and numba's reference-count pruning
     cannot remove the NRT incref/decref pairs of arrays read or written inside branches (one
     ``if mode[i] == 0: u[i] = hi[i] if sigma[k] > 0 else lo[i]`` per control left six atomic
-    refcount operations per call, ~25 % of the vehicle's integration time).  Only a smooth
-    control's interior law, which may be undefined where the control saturates, is still
-    evaluated in a branch."""
+    refcount operations per call, ~25 % of the vehicle's integration time).  Only a branch value
+    that depends on y (a smooth control's interior law, which may be undefined where the
+    control saturates) is evaluated inside its branch."""
     text = ("@njit(cache=True)\ndef set_controls(y, p, sigma, mode, lo, hi, u):\n"
             "    \"\"\"The maximizing controls at y for branch signs sigma (all modes standard).\"\"\"\n")
     reads: list[str] = []
     laws: list[str] = []
-    for law in d.laws:
-        i = law.index
-        ev = d.event_indices(i)
-        if law.kind == "bang":
-            reads += [f"lo_{i} = lo[{i}]", f"hi_{i} = hi[{i}]", f"s_{ev[0]} = sigma[{ev[0]}]"]
-            laws.append(f"u_{i} = hi_{i} if s_{ev[0]} > 0 else lo_{i}")
-            continue
-        lo_ev = [k for k in ev if d.events[k].kind == "lower"]
-        hi_ev = [k for k in ev if d.events[k].kind == "upper"]
-        cond = []
-        if lo_ev:
-            reads += [f"lo_{i} = lo[{i}]", f"s_{lo_ev[0]} = sigma[{lo_ev[0]}]"]
-            cond.append((f"s_{lo_ev[0]} < 0", f"lo_{i}"))
-        if hi_ev:
-            reads += [f"hi_{i} = hi[{i}]", f"s_{hi_ev[0]} = sigma[{hi_ev[0]}]"]
-            cond.append((f"s_{hi_ev[0]} > 0", f"hi_{i}"))
-        kw = "if"
-        for c, v in cond:
-            laws.append(f"{kw} {c}:\n        u_{i} = {v}")
-            kw = "elif"
-        laws.append(f"else:\n        u_{i} = smooth_control_{i}(y, p)" if cond else f"u_{i} = smooth_control_{i}(y, p)")
-    stores = [f"u[{law.index}] = u_{law.index}" for law in d.laws]
+    for i, rows in enumerate(plan):
+        # reads in the order of first use (the bound of a branch, then its event's sign)
+        seen: set[str] = set()
+        for conds, v, _, _ in rows:
+            names = []
+            if v == "lower":
+                names.append(f"lo_{i} = lo[{i}]")
+            elif v == "upper":
+                names.append(f"hi_{i} = hi[{i}]")
+            names += [f"s_{k} = sigma[{k}]" for k, _ in conds]
+            for nm in names:
+                if nm not in seen:
+                    seen.add(nm)
+                    reads.append(nm)
+        laws += [line[4:] for line in _select(i, rows, True, "    ")]
+    stores = [f"u[{i}] = u_{i}" for i in range(len(plan))]
     body_lines = reads + laws + stores
     text += "".join(f"    {line}\n" for line in body_lines) if body_lines else "    pass\n"
     return text + "\n\n"

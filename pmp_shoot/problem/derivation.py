@@ -8,7 +8,8 @@ The one sign convention of pmp_shoot, used everywhere: **normal extremals, lambd
 (For the underwater vehicle, L = 1: H = lambda . (f(w) + G(w) u) - 1, so H = 0 is the paper's
 lambda . F = 1.)  From the statement `derive` obtains
 
-- the **control law** of every control (`ControlLaw`):
+- the **control law** of every control (a `pmp_shoot.problem.laws.ControlLaw` class:
+  `Bang`, `Smooth`, `DeadZone` for an L1 cost, `BallLaw` for a Euclidean ball, or a user's):
   *bang* where H is affine in u_j: u_j = upper if phi_j > 0, lower if phi_j < 0, with the
   switching function phi_j = dH/du_j (free of u_j), events at its zeros;
   *smooth* where H is strictly concave in u_j: the maximizer u_j = clip(w_j(x, lambda), lower,
@@ -38,38 +39,10 @@ from typing import Any, Literal, TypeVar
 import sympy as sp
 
 from ..errors import ProblemError
+from .laws import BallLaw, Bang, ControlLaw, DeadZone, Event, Smooth, is_law_class, registered_law
 from .statement import Problem
 
-EventKind = Literal["switch", "lower", "upper"]
-
-
-@dataclass(frozen=True)
-class ControlLaw:
-    """How the maximum condition determines control ``index``.
-
-    ``kind`` "bang": ``switching`` is phi_j = dH/du_j (free of u_j), u_j = upper if phi_j > 0.
-    ``kind`` "smooth": ``unconstrained`` is w_j(x, lambda), the maximizer of H over the real
-    line, and u_j = clip(w_j, lower, upper); ``switching`` is dH/du_j (0 on interior arcs).
-    ``lower``/``upper`` are expressions in the parameters, -oo/oo where unbounded.
-    """
-
-    index: int
-    name: str
-    kind: Literal["bang", "smooth"]
-    switching: sp.Expr
-    lower: sp.Expr
-    upper: sp.Expr
-    unconstrained: sp.Expr | None = None
-
-
-@dataclass(frozen=True)
-class Event:
-    """A function of y whose sign selects a branch of a control law (its zeros are events)."""
-
-    control: int
-    kind: EventKind
-    function: sp.Expr
-
+__all__ = ["ControlLaw", "Derivation", "Event", "TerminalCondition", "derive", "once_per_problem"]
 
 @dataclass(frozen=True)
 class TerminalCondition:
@@ -93,12 +66,17 @@ class Derivation:
         self.p = problem.parameters
         self.eps = sp.Symbol("eps_reg", real=True, positive=True)
         self.nu = tuple(sp.Symbol(f"nu{k + 1}", real=True) for k in range(len(problem.terminal_manifold)))
-        self.hamiltonian = sp.expand(sum(lk * fk for lk, fk in zip(self.lam, problem.dynamics))
-                                     - problem.lagrange)
+        self.smooth_lagrange, self.l1_terms, self.norm_terms = self._split_cost()
+        drift = sum(lk * fk for lk, fk in zip(self.lam, problem.dynamics))
+        self.hamiltonian = sp.expand(drift - problem.lagrange)
+        #: H without the L1 and norm terms of the cost (the part the switching functions come from)
+        self.smooth_hamiltonian = sp.expand(drift - self.smooth_lagrange)
         self.state_equations = tuple(problem.dynamics)
-        self.costate_equations = tuple(sp.simplify(-sp.diff(self.hamiltonian, xk)) for xk in self.x)
+        self.costate_equations = tuple(sp.simplify(-sp.diff(self.smooth_hamiltonian, xk)) for xk in self.x)
+        #: d2H/du2 of the smooth controls where it depends on y (checked along extremals), else None
+        self.legendre_hessian: sp.Matrix | None = None
         self.laws = self._control_laws()
-        self.events = self._events()
+        self.events = tuple(e for law in self.laws for e in law.events())
         self.terminal = self._terminal_conditions()
         self._check_shooting_system()
 
@@ -130,27 +108,76 @@ class Derivation:
         """u_j -> w_j(y) for the smooth controls (their law on interior arcs)."""
         return {self.u[law.index]: law.unconstrained for law in self.laws if law.kind == "smooth"}
 
-    # -- control laws --------------------------------------------------------------------------
+    # -- the cost's non-smooth terms ----------------------------------------------------------------
+    def _split_cost(self) -> tuple[sp.Expr, dict[int, sp.Expr], dict[int, sp.Expr]]:
+        """L = L_smooth + sum_j c_j |u_j| + sum_B c_B ||u_B||: (L_smooth, {j: c_j}, {ball: c_B}).
+        The weights must be free of the states and controls; other non-smooth terms are refused."""
+        pr = self.problem
+        us = set(self.u)
+        balls = {frozenset(b.symbols): k for k, b in enumerate(pr.balls)}
+        smooth, l1, norms = sp.Integer(0), {}, {}
+        for term in sp.Add.make_args(sp.expand(pr.lagrange)):
+            coeff, rest = term.as_independent(*us, *self.x)
+            if isinstance(rest, sp.Abs) and rest.args[0] in us:
+                j = self.u.index(rest.args[0])
+                l1[j] = l1.get(j, 0) + coeff
+                continue
+            if isinstance(rest, sp.Pow) and rest.exp == sp.Rational(1, 2):
+                squares = sp.Add.make_args(sp.expand(rest.base))
+                syms = [sq.base for sq in squares if isinstance(sq, sp.Pow) and sq.exp == 2 and sq.base in us]
+                if len(syms) == len(squares) and frozenset(syms) in balls:
+                    k = balls[frozenset(syms)]
+                    norms[k] = norms.get(k, 0) + coeff
+                    continue
+            if term.has(sp.Abs) and term.free_symbols & us:
+                raise ProblemError(f"{pr.name}: the cost term {term} is not smooth in the controls: an L1 cost is "
+                                   "c*Abs(u) with c free of the states and controls")
+            smooth += term
+        for j, c in l1.items():
+            if self.problem.controls[j].law_name == "ball":
+                raise ProblemError(f"{pr.name}: |{self.u[j]}| in the cost of a ball control: use the norm "
+                                   "sqrt(u1**2 + u2**2 + ...) of the whole ball")
+            if sp.sympify(c).is_number and float(c) <= 0:
+                raise ProblemError(f"{pr.name}: the L1 weight of |{self.u[j]}| must be > 0, got {c}")
+        return smooth, {j: sp.sympify(c) for j, c in l1.items()}, {k: sp.sympify(c) for k, c in norms.items()}
+
+    # -- control laws ------------------------------------------------------------------------------
+    def _bounds(self, j: int) -> tuple[sp.Expr, sp.Expr]:
+        c = self.problem.controls[j]
+        return (sp.sympify(c.lower) if c.lower is not None else -sp.oo,
+                sp.sympify(c.upper) if c.upper is not None else sp.oo)
+
     def _control_laws(self) -> tuple[ControlLaw, ...]:
         pr = self.problem
-        H = self.hamiltonian
+        H = self.smooth_hamiltonian
         laws: list[ControlLaw | None] = [None] * pr.m
+        for k, ball in enumerate(pr.balls):
+            for j, law in self._ball_laws(k, ball).items():
+                laws[j] = law
         smooth: list[int] = []
         for j, c in enumerate(pr.controls):
+            if laws[j] is not None:
+                continue
             uj = c.symbol
+            declared = c.law if is_law_class(c.law) else registered_law(c.law) if c.law != "auto" else None
+            if declared is not None and declared not in (Bang, Smooth, DeadZone):
+                laws[j] = declared.derive(self, j)
+                continue
             d2 = sp.simplify(sp.diff(H, uj, 2))
-            lo = sp.sympify(c.lower) if c.lower is not None else -sp.oo
-            hi = sp.sympify(c.upper) if c.upper is not None else sp.oo
+            lo, hi = self._bounds(j)
             affine = d2 == 0
-            if c.law == "bang" and not affine:
-                dl = sp.simplify(sp.diff(pr.lagrange, uj, 2))
-                where = "the cost L" if dl != 0 else "the dynamics"
+            if declared is Bang and (not affine or j in self.l1_terms):
+                dl = sp.simplify(sp.diff(self.smooth_lagrange, uj, 2))
+                where = "the cost L" if dl != 0 or j in self.l1_terms else "the dynamics"
                 raise ProblemError(f"{pr.name}: control {c.name} is declared bang, but {where} depend(s) "
                                    f"on it nonlinearly (d2H/d{c.name}2 = {d2}): a bang control must "
                                    "enter H affinely")
-            if c.law == "smooth" and affine:
+            if declared is Smooth and affine:
                 raise ProblemError(f"{pr.name}: control {c.name} is declared smooth, but H is affine in it: "
                                    "there is no interior maximizer (declare it bang, or add a cost in it)")
+            if j in self.l1_terms and not affine:
+                raise ProblemError(f"{pr.name}: control {c.name} has an L1 cost and H is not affine in it otherwise "
+                                   f"(d2H/d{c.name}2 = {d2}): only L1 costs on control-affine problems are supported")
             if affine:
                 if lo == -sp.oo or hi == sp.oo:
                     side = "below" if lo == -sp.oo else "above"
@@ -162,16 +189,73 @@ class Derivation:
                         raise ProblemError(f"{pr.name}: H has a product of the controls {c.name} and "
                                            f"{other.name}: a bang control must enter H affinely and alone")
                 phi = sp.simplify(sp.diff(H, uj))
-                laws[j] = ControlLaw(j, c.name, "bang", phi, lo, hi)
+                if j in self.l1_terms:
+                    laws[j] = self._dead_zone(j, phi, lo, hi)
+                else:
+                    laws[j] = Bang(j, c.name, phi, lo, hi, y=self.y, own_events=(Event(j, "switch", phi),))
             else:
                 smooth.append(j)
         if smooth:
             self._smooth_laws(smooth, laws)
         return tuple(laws)  # type: ignore[arg-type]
 
+    def _dead_zone(self, j: int, phi: sp.Expr, lo: sp.Expr, hi: sp.Expr) -> DeadZone:
+        pr = self.problem
+        c = self.l1_terms[j]
+        vals = {s: pr.defaults[str(s)] for s in self.p}
+        if not (float(lo.subs(vals)) < 0 < float(hi.subs(vals))):
+            raise ProblemError(f"{pr.name}: the L1 cost of {self.u[j]} needs bounds lower < 0 < upper "
+                               f"(got [{lo}, {hi}]; for {self.u[j]} >= 0 write the cost as c*{self.u[j]})")
+        events = (Event(j, "upper", sp.expand(phi - c)), Event(j, "lower", sp.expand(phi + c)))
+        return DeadZone(j, pr.control_names[j], phi, lo, hi, y=self.y, own_events=events, weight=c)
+
+    def _ball_laws(self, k: int, ball) -> dict[int, BallLaw]:
+        """The laws of the components of ball ``k`` (`pmp_shoot.problem.laws.BallLaw`)."""
+        pr = self.problem
+        H = self.smooth_hamiltonian
+        idx = [self.u.index(s) for s in ball.symbols]
+        us = list(ball.symbols)
+        radius = sp.sympify(ball.radius)
+        others = [s for s in self.u if s not in us]
+        for a in us:
+            for b in others:
+                if sp.simplify(sp.diff(H, a, b)) != 0:
+                    raise ProblemError(f"{pr.name}: H has a product of the ball control {a} and the control {b}: "
+                                       "not supported")
+        hess = sp.Matrix(len(us), len(us), lambda r, c: sp.simplify(sp.diff(H, us[r], us[c])))
+        weight = self.norm_terms.get(k)
+        names = ", ".join(map(str, us))
+        if all(e == 0 for e in hess):
+            phi = tuple(sp.simplify(sp.diff(H, a)) for a in us)
+            mode = "norm" if weight is not None else "direction"
+            events = (Event(idx[0], "on", sp.sqrt(sum(g ** 2 for g in phi)) - weight),) if weight is not None else ()
+            group = phi
+        else:
+            if weight is not None:
+                raise ProblemError(f"{pr.name}: a norm cost on the ball ({names}) with a quadratic cost as well: "
+                                   "not supported")
+            a0 = hess[0, 0]
+            if any(e.has(*us) for e in hess) or hess != a0 * sp.eye(len(us)) or (a0.free_symbols & set(self.y)):
+                raise ProblemError(f"{pr.name}: on the ball ({names}) H must be affine in the controls or "
+                                   f"isotropic quadratic with a constant weight (d2H/du2 = {list(hess)})")
+            if sp.sympify(a0).subs({s: pr.defaults[str(s)] for s in self.p}).is_nonnegative:
+                raise ProblemError(f"{pr.name}: on the ball ({names}) H must be concave: d2H/du2 = {a0} * Id")
+            phi = tuple(sp.simplify(sp.diff(H, a).subs({b: 0 for b in us})) for a in us)
+            group = tuple(sp.simplify(-g / a0) for g in phi)           # the unconstrained maximizer w
+            mode = "energy"
+            events = (Event(idx[0], "upper", sp.sqrt(sum(w ** 2 for w in group)) - radius),)
+        out = {}
+        for pos, j in enumerate(idx):
+            lo, hi = self._bounds(j)
+            out[j] = BallLaw(j, pr.control_names[j], sp.simplify(sp.diff(H, us[pos])), lo, hi,
+                             unconstrained=group[pos], y=self.y, own_events=events if pos == 0 else (),
+                             group=group, group_events=events, position=pos, radius=radius, mode=mode,
+                             weight=weight if weight is not None else sp.Integer(0), symbols=tuple(us))
+        return out
+
     def _smooth_laws(self, smooth: list[int], laws: list) -> None:
         pr = self.problem
-        H = self.hamiltonian
+        H = self.smooth_hamiltonian
         us = [self.u[j] for j in smooth]
         bang = [self.u[j] for j in range(pr.m) if j not in smooth]
         for a in us:
@@ -185,33 +269,46 @@ class Derivation:
                                f"{', '.join(map(str, us))} (d2H/du2 = {list(hess)} depends on them): "
                                "only quadratic dependence (a closed-form maximizer) is supported")
         depends = set().union(*(e.free_symbols for e in hess)) & set(self.y)
-        if depends:
-            raise ProblemError(f"{pr.name}: d2H/du2 = {list(hess)} depends on {sorted(map(str, depends))}: "
-                               "strict concavity in the control must hold for every state and costate")
         bounded = [j for j in smooth if pr.controls[j].lower is not None or pr.controls[j].upper is not None]
         if bounded and len(us) > 1 and any(hess[r, c] != 0 for r in range(len(us))
                                            for c in range(len(us)) if r != c):
             raise ProblemError(f"{pr.name}: bounded smooth controls coupled in H (d2H/du2 = {list(hess)}): "
                                "clipping each control is not the maximizer; not supported")
-        # strict concavity: the Hessian, free of y, must be negative definite for the defaults
-        # (its parameter dependence is checked again at the values in use: `concavity_reason`)
-        self._smooth_hessian = hess
-        reason = self.concavity_reason(pr.defaults)
-        if reason:
-            raise ProblemError(f"{pr.name}: {reason}")
+        if depends:
+            # strict concavity depends on the state or costate (e.g. on a costate that transversality
+            # fixes): the Legendre condition is checked along the extremal, not here
+            if len(us) > 1 and any(hess[r, c] != 0 for r in range(len(us)) for c in range(len(us)) if r != c):
+                raise ProblemError(f"{pr.name}: d2H/du2 = {list(hess)} depends on {sorted(map(str, depends))} and "
+                                   "couples the smooth controls: not supported")
+            self._smooth_hessian = None
+            self.legendre_hessian = hess
+        else:
+            # strict concavity: the Hessian, free of y, must be negative definite for the defaults
+            # (its parameter dependence is checked again at the values in use: `concavity_reason`)
+            self._smooth_hessian = hess
+            self.legendre_hessian = None
+            reason = self.concavity_reason(pr.defaults)
+            if reason:
+                raise ProblemError(f"{pr.name}: {reason}")
         grad = [sp.diff(H, a) for a in us]
         sol = sp.solve(grad, us, dict=True)
         if len(sol) != 1 or any(a not in sol[0] for a in us):
             raise ProblemError(f"{pr.name}: cannot solve dH/du = 0 for {', '.join(map(str, us))}")
-        for j, a in zip(smooth, us):
+        for r, (j, a) in enumerate(zip(smooth, us)):
             c = pr.controls[j]
-            lo = sp.sympify(c.lower) if c.lower is not None else -sp.oo
-            hi = sp.sympify(c.upper) if c.upper is not None else sp.oo
-            laws[j] = ControlLaw(j, c.name, "smooth", sp.simplify(sp.diff(H, a)), lo, hi,
-                                 sp.simplify(sol[0][a]))
+            lo, hi = self._bounds(j)
+            w = sp.simplify(sol[0][a])
+            events = []
+            if lo != -sp.oo:
+                events.append(Event(j, "lower", sp.expand(w - lo)))
+            if hi != sp.oo:
+                events.append(Event(j, "upper", sp.expand(w - hi)))
+            laws[j] = Smooth(j, c.name, sp.simplify(sp.diff(H, a)), lo, hi, w, y=self.y, own_events=tuple(events),
+                             hessian=hess[r, r] if depends else None)
 
     def concavity_reason(self, values) -> str | None:
-        """None if H is strictly concave in the smooth controls at parameter ``values``."""
+        """None if H is strictly concave in the smooth controls at parameter ``values`` (a Hessian
+        that depends on y is checked along the extremal instead)."""
         hess = getattr(self, "_smooth_hessian", None)
         if hess is None:
             return None
@@ -228,18 +325,6 @@ class Derivation:
         return None
 
     # -- events --------------------------------------------------------------------------------
-    def _events(self) -> tuple[Event, ...]:
-        out: list[Event] = []
-        for law in self.laws:
-            if law.kind == "bang":
-                out.append(Event(law.index, "switch", law.switching))
-            else:
-                if law.lower != -sp.oo:
-                    out.append(Event(law.index, "lower", sp.expand(law.unconstrained - law.lower)))
-                if law.upper != sp.oo:
-                    out.append(Event(law.index, "upper", sp.expand(law.unconstrained - law.upper)))
-        return tuple(out)
-
     def event_indices(self, control: int) -> tuple[int, ...]:
         """The indices of the events of one control."""
         return tuple(k for k, e in enumerate(self.events) if e.control == control)

@@ -8,7 +8,11 @@ A `Problem` states, once and symbolically (sympy),
                t_f fixed or free,
 
 with named parameters, their default values and the conditions they must satisfy.  Minimum time
-is L = 1 with t_f free.  The problem is autonomous (write a time dependence as one more state).
+is L = 1 with t_f free.  The controls may also form a Euclidean ball (`Ball`), and L may hold
+L1 terms c |u_j| and norm terms c ||u_B|| of a ball's controls.  The time ``t`` (`TIME`) may
+appear in the dynamics and the costs: the problem then carries the clock as its last state
+(t' = 1, t(0) = 0, t(t_f) free), whose costate lambda_t gives the non-autonomous conditions
+(H + lambda_t is constant; a free t_f gives H(t_f) = 0 through lambda_t(t_f) = 0).
 Everything a solver needs -- the Hamiltonian, the control laws, the costate equations, the
 transversality conditions, Jacobians, singular controls -- is derived from this statement
 (`pmp_shoot.problem.derivation`), never typed in.
@@ -31,8 +35,11 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ProblemError
+from .laws import is_law_class, registered_law
+from .modeldata import ModelData
 
-LAWS = ("auto", "bang", "smooth")
+#: the time symbol of explicitly time-dependent problems (``from pmp_shoot import t``)
+TIME = sp.Symbol("t", real=True)
 
 #: parameter magnitudes outside [_TINY, _HUGE] are refused where the problem divides by them
 _TINY, _HUGE = 1e-100, 1e100
@@ -63,8 +70,10 @@ class Control:
     """One control u_j with its admissible interval and, optionally, the law it must follow.
 
     ``lower``/``upper``: numbers or expressions in the parameters; None for an unbounded side.
-    ``law``: ``"auto"`` (derived: bang where H is affine in u_j, smooth where H is strictly
-    concave in it), ``"bang"`` or ``"smooth"`` (then the derivation checks that it holds).
+    ``law``: ``"auto"`` (derived: bang where H is affine in u_j, bang-off-bang with an L1 cost,
+    smooth where H is strictly concave in it), the name of a registered law (``"bang"``,
+    ``"smooth"``, ...: then the derivation checks that it holds), or a law class
+    (`pmp_shoot.problem.laws.ControlLaw`).
     """
 
     symbol: sp.Symbol
@@ -75,13 +84,41 @@ class Control:
     def __post_init__(self) -> None:
         if not isinstance(self.symbol, sp.Symbol):
             raise ProblemError(f"a control must be a sympy Symbol, got {self.symbol!r}")
-        if self.law not in LAWS:
-            raise ProblemError(f"control {self.symbol}: law must be one of {', '.join(LAWS)}, "
-                               f"got {self.law!r}")
+        if not (is_law_class(self.law) or self.law == "auto"
+                or (isinstance(self.law, str) and registered_law(self.law) is not None)):
+            raise ProblemError(f"control {self.symbol}: law must be 'auto', a registered law name or a law "
+                               f"class, got {self.law!r}")
 
     @property
     def name(self) -> str:
         return str(self.symbol)
+
+    @property
+    def law_name(self) -> str:
+        """The law as text (a class by its kind)."""
+        return self.law.kind if is_law_class(self.law) else str(self.law)
+
+
+@dataclass(frozen=True)
+class Ball:
+    """A Euclidean ball of controls: ||(u_1, ..., u_k)|| <= radius (k >= 2 symbols).
+
+    In ``Problem(controls=...)`` a ball stands for its k controls (each bounded by the radius in
+    the box the transcription uses).  The radius is a number or an expression in the parameters.
+    """
+
+    symbols: tuple[sp.Symbol, ...]
+    radius: Any = 1
+
+    def __post_init__(self) -> None:
+        syms = tuple(self.symbols)
+        if len(syms) < 2 or not all(isinstance(s, sp.Symbol) for s in syms):
+            raise ProblemError(f"a Ball needs two or more sympy Symbols, got {self.symbols!r}")
+        object.__setattr__(self, "symbols", syms)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(str(s) for s in self.symbols)
 
 
 def _expr(value: Any, what: str) -> sp.Expr:
@@ -127,6 +164,8 @@ class Problem:
             with a one-line message: ``(sp.Ne(m1, m3), "m1 = m3 makes the drift degenerate")``.
         aliases: extra names for parameters (``{"inertia": "I"}``), for options and JSON.
         description, reference: one line each, for reports.
+        data: what the model declares besides its mathematics (`ModelData`: shipped starts, known
+            extremals, command-line flags for parameters, ...).
     """
 
     def __init__(self, *, name: str, states: Sequence[sp.Symbol], controls: Sequence[Control | sp.Symbol],
@@ -134,7 +173,7 @@ class Problem:
                  final: Sequence[Any] | Mapping, lagrange: Any = 0, mayer: Any = 0,
                  terminal_manifold: Sequence[Any] = (), parameters: Mapping[Any, float] | None = None,
                  conditions: Iterable[Any] = (), aliases: Mapping[str, str] | None = None,
-                 description: str = "", reference: str = "") -> None:
+                 description: str = "", reference: str = "", data: ModelData | None = None) -> None:
         if not isinstance(name, str) or not name.isidentifier():
             raise ProblemError(f"problem name must be an identifier, got {name!r}")
         self.name = name
@@ -143,7 +182,19 @@ class Problem:
         self.states = tuple(states)
         if not self.states or not all(isinstance(s, sp.Symbol) for s in self.states):
             raise ProblemError(f"{name}: states must be a non-empty sequence of sympy Symbols")
-        self.controls = tuple(c if isinstance(c, Control) else Control(c) for c in controls)
+        expanded: list[Control] = []
+        balls: list[Ball] = []
+        for c in controls:
+            if isinstance(c, Ball):
+                balls.append(c)
+                expanded += [Control(s, -sp.sympify(c.radius), sp.sympify(c.radius), law="ball") for s in c.symbols]
+            else:
+                expanded.append(c if isinstance(c, Control) else Control(c))
+        self.controls = tuple(expanded)
+        self.balls = tuple(balls)
+        for c in self.controls:
+            if c.law == "ball" and not any(c.symbol in b.symbols for b in balls):
+                raise ProblemError(f"{name}: control {c.name}: the law 'ball' is stated with Ball((u1, u2, ...), r)")
         if not self.controls:
             raise ProblemError(f"{name}: at least one control is needed")
         n = len(self.states)
@@ -177,7 +228,12 @@ class Problem:
         # boundary values
         self.initial, self.initial_guess = self._boundary(initial, "initial")
         self.final, self.final_guess = self._boundary(final, "final")
+        self.time_dependent = self._add_clock()
         self._check_symbols()
+        if data is not None and not isinstance(data, ModelData):
+            raise ProblemError(f"{name}: data must be a pmp_shoot.ModelData, got {type(data).__name__}")
+        self.data = data if data is not None else ModelData()
+        self.data.check(self)
 
     # -- construction helpers ----------------------------------------------------------------
     def _boundary(self, values: Sequence[Any] | Mapping, which: str
@@ -209,6 +265,23 @@ class Problem:
                 exprs.append(e)
                 guesses.append(None)
         return tuple(exprs), tuple(guesses)
+
+    def _add_clock(self) -> bool:
+        """With ``t`` in the dynamics or the costs: the clock as the last state (t' = 1,
+        t(0) = 0, t(t_f) free).  True if added."""
+        if TIME in self.states:
+            raise ProblemError(f"{self.name}: the name t is the time (pmp_shoot.t); do not declare it as a state")
+        used = set().union(*(e.free_symbols for e in (*self.dynamics, self.lagrange, self.mayer,
+                                                       *self.terminal_manifold)))
+        if TIME not in used:
+            return False
+        if any(c.symbol == TIME for c in self.controls) or TIME in self.parameters:
+            raise ProblemError(f"{self.name}: the name t is the time (pmp_shoot.t); rename the control or parameter")
+        self.states = (*self.states, TIME)
+        self.dynamics = (*self.dynamics, sp.Integer(1))
+        self.initial, self.initial_guess = (*self.initial, sp.Integer(0)), (*self.initial_guess, None)
+        self.final, self.final_guess = (*self.final, None), (*self.final_guess, None)
+        return True
 
     def _check_symbols(self) -> None:
         x, u, p = set(self.states), {c.symbol for c in self.controls}, set(self.parameters)
@@ -285,8 +358,8 @@ class Problem:
     def fingerprint(self) -> str:
         """A hash of everything that defines the problem (boundary values and defaults included)."""
         text = repr((self.name, [sp.srepr(s) for s in self.states],
-                     [(sp.srepr(c.symbol), sp.srepr(sp.sympify(c.lower)), sp.srepr(sp.sympify(c.upper)), c.law)
-                      for c in self.controls],
+                     [(sp.srepr(c.symbol), sp.srepr(sp.sympify(c.lower)), sp.srepr(sp.sympify(c.upper)), c.law_name)
+                      for c in self.controls], [(b.names, sp.srepr(sp.sympify(b.radius))) for b in self.balls],
                      [sp.srepr(e) for e in self.dynamics], sp.srepr(self.lagrange), sp.srepr(self.mayer),
                      [sp.srepr(e) for e in self.terminal_manifold],
                      [sp.srepr(s) for s in self.parameters], sorted(self.defaults.items()),

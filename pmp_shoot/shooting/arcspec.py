@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import StructureError
 from ..flow.flow import HamiltonianFlow
+from ..runs import runs
 from ..solution.structure import Structure
 
 KINDS = ("bang+", "bang-", "singular", "free")
@@ -156,12 +157,7 @@ def specs_from_structure(structure: Structure, control: int, law_kinds: Sequence
                 del pieces[q]
                 changed = True
                 break
-    merged: list[list] = []
-    for p in pieces:
-        if merged and merged[-1][2] == p[2]:
-            merged[-1][1] = p[1]
-        else:
-            merged.append(list(p))
+    merged = [[pieces[k][0], pieces[j - 1][1], kind] for kind, k, j in runs(pieces, key=lambda p: p[2])]
     arcs: list[ArcSpec] = []
     times: list[float] = []
     for a, b, kind in merged:

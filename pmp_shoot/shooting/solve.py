@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError, ShootingError
 from ..flow.flow import HamiltonianFlow
+from ..runs import runs
 from ..solution.extremal import Extremal
 from ..solution.measure import measure, symmetry_report
 from .formulations import Formulation, MultipleShooting, SwitchingTimeShooting
@@ -48,6 +49,12 @@ def extremal_of(shoot: Formulation, z: np.ndarray, report: NewtonReport, *, meth
     reason = report.reason
     if report.converged and not tr.converged:
         reason = f"integration of the converged extremal failed: {tr.reason}"
+    legendre = nc["checks"].get("legendre")
+    if converged and legendre is not None and not legendre["max"] < 0:
+        converged = False
+        reason = (f"the Legendre condition fails along the extremal: d2H/d{legendre['control']}2 = "
+                  f"{legendre['max']:.3g} >= 0 at t = {legendre['t']:.6g} "
+                  "(the stationary control is not the maximizer)")
     tf = float(segments[-1].t1)
     extra: dict[str, Any] = {"continuity_defect": nc["continuity_defect"]}
     if isinstance(shoot, MultipleShooting) and shoot.nodes > 1:
@@ -162,13 +169,11 @@ def refine_structure(flow: HamiltonianFlow, costate0: Sequence[float], tf: float
 
 def _signs(arcs) -> list[tuple]:
     """The sequence of distinct control-sign tuples of a list of arcs (Arc or {"u": [...]})."""
-    out: list[tuple] = []
-    for a in arcs:
+    def key(a) -> tuple:
         u = a["u"] if isinstance(a, Mapping) else a.u
-        key = tuple(None if v is None else (1 if v > 0 else -1 if v < 0 else 0) for v in u)
-        if not out or out[-1] != key:
-            out.append(key)
-    return out
+        return tuple(None if v is None else (1 if v > 0 else -1 if v < 0 else 0) for v in u)
+
+    return [k for k, _, _ in runs(arcs, key=key)]
 
 
 def solve_guess(flow: HamiltonianFlow, costate0: Sequence[float], tf: float | None, *,

@@ -35,6 +35,7 @@ import numpy as np
 from ..errors import InputError
 from ..flow.flow import HamiltonianFlow
 from ..results import Result
+from ..runs import runs
 from ..shooting.newton import NewtonReport
 from ..solution.measure import measure
 from ..solution.structure import ControlArc, ControlStructure, Structure
@@ -114,34 +115,14 @@ def singular_controls(shoot: RegularizedShooting, Y: np.ndarray, U: np.ndarray) 
 def interior_runs(t: np.ndarray, v: np.ndarray, lo: float, hi: float, tol: float = 1e-9) -> list[tuple[float, float]]:
     """Maximal intervals on which lo < v < hi (from samples, widened to the neighbouring samples)."""
     inside = (v > lo + tol * (hi - lo)) & (v < hi - tol * (hi - lo))
-    runs, k, n = [], 0, len(t)
-    while k < n:
-        if inside[k]:
-            j = k
-            while j + 1 < n and inside[j + 1]:
-                j += 1
-            runs.append((float(t[k - 1] if k > 0 else t[0]), float(t[min(j + 1, n - 1)])))
-            k = j + 1
-        else:
-            k += 1
-    return runs
+    n = len(t)
+    return [(float(t[k - 1] if k > 0 else t[0]), float(t[min(j, n - 1)])) for flag, k, j in runs(inside) if flag]
 
 
 def runs_below(t: np.ndarray, a: np.ndarray, level: float, min_length: float) -> list[list[float]]:
     """Maximal intervals where a < level (from samples), at least ``min_length`` long."""
     inside = a < level
-    out, k, n = [], 0, len(t)
-    while k < n:
-        if inside[k]:
-            j = k
-            while j + 1 < n and inside[j + 1]:
-                j += 1
-            if t[j] - t[k] >= min_length:
-                out.append([float(t[k]), float(t[j])])
-            k = j + 1
-        else:
-            k += 1
-    return out
+    return [[float(t[k]), float(t[j - 1])] for flag, k, j in runs(inside) if flag and t[j - 1] - t[k] >= min_length]
 
 
 def chattering_report(t: np.ndarray, v: np.ndarray, lo: float, hi: float, *, min_singular: float = 0.1,
@@ -150,15 +131,15 @@ def chattering_report(t: np.ndarray, v: np.ndarray, lo: float, hi: float, *, min
     junctions: within ``window`` before each entry and after each exit, the interior excursions
     (their count and lengths) and the saturated (bang) pieces between them.  As eps -> 0 the count
     of short pieces near a junction grows: the regularized image of the chattering control."""
-    runs = interior_runs(t, v, lo, hi)
-    singular = [r for r in runs if r[1] - r[0] >= min_singular]
+    interior = interior_runs(t, v, lo, hi)
+    singular = [r for r in interior if r[1] - r[0] >= min_singular]
     junctions = []
     for a, b in singular:
         for side, tj in (("entry", a), ("exit", b)):
             if side == "entry":
-                win = [r for r in runs if tj - window <= r[0] and r[1] <= tj + 1e-12 and r != (a, b)]
+                win = [r for r in interior if tj - window <= r[0] and r[1] <= tj + 1e-12 and r != (a, b)]
             else:
-                win = [r for r in runs if r[0] >= tj - 1e-12 and r[1] <= tj + window and r != (a, b)]
+                win = [r for r in interior if r[0] >= tj - 1e-12 and r[1] <= tj + window and r != (a, b)]
             junctions.append({"t": tj, "side": side, "excursions": len(win),
                               "excursion_lengths": [r[1] - r[0] for r in win],
                               "bang_pieces": _bang_pieces(win, tj, side)})
@@ -414,12 +395,12 @@ def member_structure(shoot: RegularizedShooting, z: np.ndarray, *, npoints: int 
     fl, i = shoot.flow, shoot.control
     t, tf = smp.t, shoot.tf(z)
     c, b = interval(fl, i)
-    runs = [r for r in interior_runs(t, smp.PHI[:, i] / (2.0 * shoot.eps), -b, b) if r[1] - r[0] >= min_singular]
+    cores = [r for r in interior_runs(t, smp.PHI[:, i] / (2.0 * shoot.eps), -b, b) if r[1] - r[0] >= min_singular]
     controls = []
     for j, name in enumerate(fl.problem.control_names):
         arcs: list[ControlArc] = []
         if j == i:
-            edges = [0.0] + [x for r in runs for x in r] + [tf]
+            edges = [0.0] + [x for r in cores for x in r] + [tf]
             for q in range(len(edges) - 1):
                 a_, b_ = edges[q], edges[q + 1]
                 if b_ <= a_:
@@ -444,17 +425,17 @@ def member_structure(shoot: RegularizedShooting, z: np.ndarray, *, npoints: int 
             kind = np.where(u >= fl.hi[j], 2, np.where(u <= fl.lo[j], 0, 1))
             for c0, c1, k in _value_runs(t, kind, tf):
                 arcs.append(ControlArc(("saturated-", "smooth", "saturated+")[k], c0, c1))
-        merged: list[ControlArc] = []
-        for a in arcs:
-            if merged and merged[-1].kind == a.kind and a.kind != "singular":
-                merged[-1].t1 = a.t1
-            else:
-                merged.append(a)
+        merged: list[ControlArc] = []       # neighbours of one kind joined; singular arcs stay apart
+        for _, first, stop in runs(range(len(arcs)),
+                                   key=lambda q: (arcs[q].kind, q if arcs[q].kind == "singular" else -1)):
+            arcs[first].t1 = arcs[stop - 1].t1
+            merged.append(arcs[first])
         controls.append(ControlStructure(name, merged, feedback_tol=agree if j == i else None))
     return Structure(controls, tf, source=f"regularized member (eps = {shoot.eps:.3g})")
 
 
 def _value_runs(t: np.ndarray, kind: np.ndarray, tf: float) -> list[tuple[float, float, int]]:
-    cuts = [0.0] + [0.5 * (t[k] + t[k + 1]) for k in range(len(t) - 1) if kind[k] != kind[k + 1]] + [tf]
-    starts = [0] + [k + 1 for k in range(len(t) - 1) if kind[k] != kind[k + 1]]
-    return [(c0, c1, int(kind[s])) for c0, c1, s in zip(cuts[:-1], cuts[1:], starts)]
+    """(t0, t1, value) runs of the integer samples ``kind`` on [0, tf] (cut halfway between samples)."""
+    n = len(t)
+    return [(0.0 if k == 0 else 0.5 * (t[k - 1] + t[k]), tf if j == n else 0.5 * (t[j - 1] + t[j]), int(v))
+            for v, k, j in runs(kind)]

@@ -125,28 +125,37 @@ def summarize(members: Sequence[Mapping], reference_tf: float | None = None) -> 
 
 
 def value_of(row: Mapping, parameter: str | None = None) -> float:
-    """The continuation parameter of a homotopy row (``value``, else the parameter's own key)."""
+    """The continuation parameter of a homotopy row: its ``value``, else the parameter's own key (named
+    by the row's ``param``, else by ``parameter``)."""
     if "value" in row:
         return float(row["value"])
-    return float(row[parameter or row.get("param", "I")])
+    key = row.get("param", parameter)
+    if key is None or key not in row:
+        raise KeyError(f"a homotopy row without 'value' and without the parameter's key ({key})")
+    return float(row[key])
 
 
-def edge(rows: Sequence[Mapping], toward: float, count: str, length: str
+def edge(rows: Sequence[Mapping], toward: float, count: str, length: str, parameter: str | None = None
          ) -> tuple[list[float | None], float | None]:
     """The last member with ``count`` > 0 walking in the direction ``toward`` (+1: increasing
     parameter) and the nearest member beyond it without; and where ``length`` extrapolates
     linearly to zero from the last three members with ``count`` > 0 (None without a decreasing
-    trend or without a member beyond the edge)."""
-    walk = sorted((r for r in rows if count in r), key=lambda r: toward * value_of(r))
+    trend or without a member beyond the edge).  ``parameter``: the key of rows without ``value``
+    and ``param`` (`value_of`)."""
+
+    def at(r: Mapping) -> float:
+        return value_of(r, parameter)
+
+    walk = sorted((r for r in rows if count in r), key=lambda r: toward * at(r))
     inner = [r for r in walk if r[count] > 0]
     if not inner:
         return [None, None], None
-    lo = value_of(inner[-1])
-    beyond = [value_of(r) for r in walk if r[count] == 0 and toward * value_of(r) > toward * lo]
+    lo = at(inner[-1])
+    beyond = [at(r) for r in walk if r[count] == 0 and toward * at(r) > toward * lo]
     hi = beyond[0] if beyond else None
     zero = None
     if len(inner) >= 2 and hi is not None:
-        x = np.array([value_of(r) for r in inner[-3:]])
+        x = np.array([at(r) for r in inner[-3:]])
         y = np.array([r[length] for r in inner[-3:]])
         c = np.polyfit(x, y, 1)
         if c[0] * toward < 0:
@@ -154,18 +163,22 @@ def edge(rows: Sequence[Mapping], toward: float, count: str, length: str
     return [lo, hi], zero
 
 
-def summarize_sweep(rows: Sequence[Mapping], toward: float) -> dict:
+def summarize_sweep(rows: Sequence[Mapping], toward: float, parameter: str | None = None) -> dict:
     """A homotopy in a problem parameter: the brackets of the last member with interior intervals
     and of the last with singular pieces walking toward ``toward``, all brackets of interior
-    changes, and the lengths extrapolated to zero (`edge`)."""
-    ok = sorted((r for r in rows if r.get("converged", True)), key=value_of)
-    changes = [[value_of(a), value_of(b)] for a, b in zip(ok, ok[1:])
+    changes, and the lengths extrapolated to zero (`edge`; ``parameter`` as there)."""
+
+    def at(r: Mapping) -> float:
+        return value_of(r, parameter)
+
+    ok = sorted((r for r in rows if r.get("converged", True)), key=at)
+    changes = [[at(a), at(b)] for a, b in zip(ok, ok[1:])
                if (a["interior_count"] > 0) != (b["interior_count"] > 0)]
-    bracket, zero = edge(ok, toward, "interior_count", "longest_interior")
-    pieces, pieces_zero = edge(ok, toward, "singular_pieces_count", "singular_pieces_length")
+    bracket, zero = edge(ok, toward, "interior_count", "longest_interior", parameter)
+    pieces, pieces_zero = edge(ok, toward, "singular_pieces_count", "singular_pieces_length", parameter)
     return {"param": ok[0].get("param") if ok else None, "bracket": bracket, "changes": changes,
             "longest_interior_zero_linear": zero, "singular_pieces_bracket": pieces,
             "singular_pieces_length_zero_linear": pieces_zero, "members": len(ok),
-            "range": [value_of(ok[0]), value_of(ok[-1])] if ok else None,
+            "range": [at(ok[0]), at(ok[-1])] if ok else None,
             "max_residual": max((r.get("residual_norm", 0.0) for r in ok), default=None),
             "max_hamiltonian_drift": max((r["hamiltonian_drift"] for r in ok), default=None)}

@@ -6,23 +6,33 @@ Newton residual and its history, and the necessary conditions measured along the
 (`pmp_shoot.solution.measure`): the drift of H, the terminal error, the transversality
 residuals, the maximum condition on every arc.  JSON keys are stable and documented in
 docs/json.md; schema ``pmp_shoot.extremal/2`` adds ``cost``, ``tf_free``, ``checks`` and the
-per-arc control ``kinds`` to version 1, whose files it still reads.
+per-arc control ``kinds`` to version 1, whose files it still reads (and writes the derived
+``status``, which a reader ignores: it is read again from ``converged`` and ``reason``).
+
+An extremal that carries its problem is also a trajectory: ``ext.state(t)``, ``ext.costate(t)``,
+``ext.control(t)`` and ``ext.switching_functions(t)`` at any times of [0, t_f] (the segments the
+solver converged on, integrated once and interpolated densely: `pmp_shoot.solution.trajectory`),
+and ``ext.plot()`` draws its figure.
 """
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import GuessError
+import numpy as np
+
+from ..errors import GuessError, InputError
+from ..flow.flow import STATUS_NAMES
 from ..io import read_json_object, write_json
 from ..results import Result
 
 #: per-arc control kinds
-ARC_KINDS = ("bang", "singular", "smooth", "saturated")
+ARC_KINDS = ("bang", "singular", "smooth", "saturated", "off", "sphere")
 
 
 @dataclass
@@ -50,6 +60,58 @@ class Arc:
     def from_dict(cls, d: Mapping[str, Any]) -> Arc:
         return cls(float(d["t0"]), float(d["t1"]), [None if v is None else float(v) for v in d["u"]],
                    dict(d.get("kinds") or {}))
+
+
+class Status(enum.IntEnum):
+    """What became of a solve, beside ``converged`` and the one-line ``reason`` it is read from
+    (`Extremal.status`; `status_of` lists the reasons each code stands for)."""
+
+    #: the shooting function is zero to the tolerance and the extremal integrates
+    CONVERGED = 0
+    #: the Newton method stopped above the tolerance
+    NOT_CONVERGED = 1
+    #: an over-determined shooting system stopped at its least-squares floor
+    LEAST_SQUARES_FLOOR = 2
+    #: the flow could not integrate the guess or the extremal (step size, too many steps,
+    #: non-finite values, a singular control undefined)
+    INTEGRATION_FAILED = 3
+    #: the flow stopped on events piling up (chattering)
+    CHATTERING = 4
+    #: the shooting converged, but to another extremal than the transcription it started from
+    OTHER_EXTREMAL = 5
+    #: the stationary control is not the maximizer along the extremal (d2H/du2 >= 0)
+    LEGENDRE_FAILED = 6
+    #: the direct transcription that was to give the start failed (IPOPT)
+    TRANSCRIPTION_FAILED = 7
+
+
+def status_of(converged: bool, reason: str) -> Status:
+    """The `Status` of a result from ``converged`` and its ``reason``, as the solvers word it:
+    ``chattering`` (the flow's status 1) anywhere in the reason -> CHATTERING; "integration of the
+    converged extremal failed", "shooting function not defined at the guess", "cannot be
+    integrated" or another failure of the flow -> INTEGRATION_FAILED; "converged to another
+    extremal" -> OTHER_EXTREMAL; "the Legendre condition fails" -> LEGENDRE_FAILED; "transcription
+    failed" or "IPOPT" -> TRANSCRIPTION_FAILED; "least-squares floor" -> LEAST_SQUARES_FLOOR;
+    any other unconverged reason -> NOT_CONVERGED."""
+    if converged:
+        return Status.CONVERGED
+    text = str(reason or "")
+    low = text.lower()
+    if STATUS_NAMES[1].split(":")[0] in low:
+        return Status.CHATTERING
+    flow_failures = [STATUS_NAMES[k] for k in sorted(STATUS_NAMES) if k > 1]
+    if (low.startswith(("integration of the converged extremal failed", "shooting function not defined"))
+            or "cannot be integrated" in low or any(f in text for f in flow_failures)):
+        return Status.INTEGRATION_FAILED
+    if "converged to another extremal" in low:
+        return Status.OTHER_EXTREMAL
+    if "legendre condition fails" in low:
+        return Status.LEGENDRE_FAILED
+    if "transcription failed" in low or low.startswith("ipopt"):
+        return Status.TRANSCRIPTION_FAILED
+    if low.startswith("least-squares floor"):
+        return Status.LEAST_SQUARES_FLOOR
+    return Status.NOT_CONVERGED
 
 
 @dataclass(kw_only=True)
@@ -83,6 +145,79 @@ class Extremal(Result):
     symmetry: dict = field(default_factory=dict)
     extra: dict = field(default_factory=dict)
     problem: Any = field(default=None, repr=False, compare=False, metadata={"json": False})
+    #: the dense trajectory (built on first use, with the fingerprint of what it was built from)
+    _dense: Any = field(default=None, init=False, repr=False, compare=False, metadata={"json": False})
+
+    # -- status --------------------------------------------------------------------------------
+    @property
+    def status(self) -> Status:
+        """The status code of ``converged`` and ``reason`` (`status_of`)."""
+        return status_of(self.converged, self.reason)
+
+    # -- the dense trajectory ------------------------------------------------------------------
+    def _fingerprint(self) -> str:
+        extra = self.extra or {}
+        return repr((id(self.problem), self.tf, list(self.state0), list(self.costate0),
+                     sorted((self.parameters or {}).items()), extra.get("segments"), extra.get("node_values"),
+                     extra.get("node_fractions"), extra.get("eps"), [a.to_dict() for a in self.arcs],
+                     self.switching_times))
+
+    def dense(self):
+        """The dense trajectory (`pmp_shoot.solution.trajectory.DenseTrajectory`): the segments the
+        solver converged on, each integrated once from its own start value with the compiled flow
+        and interpolated between knots that include every event; built on first use and kept on
+        the object (not written to JSON; rebuilt if the extremal's numbers or problem change).
+        InputError if the extremal does not carry its problem."""
+        from .trajectory import DenseTrajectory, flow_of, segments_of
+
+        if self.problem is None:
+            raise InputError(f"this extremal ({self.model or 'no model'}) does not carry its problem: pass it, "
+                             "Extremal.from_json(path, problem=PROBLEM) or ext.problem = PROBLEM")
+        key = self._fingerprint()
+        if self._dense is None or self._dense[0] != key:
+            name = getattr(self.problem, "name", None)
+            if self.model and name != self.model:
+                raise InputError(f"this extremal is of problem {self.model!r}, its problem attribute is {name!r}")
+            flow = flow_of(self, self.problem)
+            self._dense = (key, DenseTrajectory(flow, segments_of(self, flow)))
+        return self._dense[1]
+
+    def state(self, t: Any) -> np.ndarray:
+        """x(t): shape (n,) for a scalar t, (len(t), n) for an array of times in [0, t_f]
+        (InputError outside)."""
+        d = self.dense()
+        return d.y(t)[..., :d.n]
+
+    def costate(self, t: Any) -> np.ndarray:
+        """lambda(t) (lambda_0 = -1: H = lambda . f - L maximized): shape (n,) for a scalar t,
+        (len(t), n) for an array of times in [0, t_f] (InputError outside)."""
+        d = self.dense()
+        return d.y(t)[..., d.n:]
+
+    def control(self, t: Any) -> np.ndarray:
+        """u(t), the maximizing controls on the branch in force at t (at a switching instant, the
+        arc before it): shape (m,) for a scalar t, (len(t), m) for an array (InputError outside
+        [0, t_f])."""
+        return self.dense().evaluate(t)["u"]
+
+    def switching_functions(self, t: Any) -> np.ndarray:
+        """phi(t) = dH/du, one per control (for a bang control its switching function: u at its
+        upper bound where phi > 0): shape (m,) for a scalar t, (len(t), m) for an array of times
+        in [0, t_f] (InputError outside)."""
+        return self.dense().evaluate(t)["phi"]
+
+    def plot(self, path: str | Path | None = None, *, npoints: int = 3001):
+        """The figure of the extremal (`pmp_shoot.plots.extremal`: controls, switching functions,
+        states, costates, the path in the plane for a planar vehicle) on ``npoints`` times, as a
+        matplotlib Figure (closed in pyplot: save it with ``fig.savefig`` or show it in a notebook);
+        with ``path``, also written there atomically (the format from its suffix).  InputError if
+        the extremal does not carry its problem."""
+        import importlib
+
+        # the plots layer sits above this one: it is reached by name when a figure is asked for (as
+        # matplotlib is), so that the solution layer never loads it, nor matplotlib, on its own
+        figures = importlib.import_module("pmp_shoot.plots.extremal")
+        return figures.extremal_figure(self, path=path, npoints=npoints)
 
     # -- views -------------------------------------------------------------------------------
     @property
@@ -103,7 +238,12 @@ class Extremal(Result):
     def to_dict(self) -> dict[str, Any]:
         d = super().to_dict()
         d["arcs"] = [a.to_dict() for a in self.arcs]
-        return d
+        out: dict[str, Any] = {}
+        for k, v in d.items():
+            out[k] = v
+            if k == "reason":
+                out["status"] = self.status.name.lower()
+        return out
 
     def to_json(self, path: str | Path) -> None:
         """Write the JSON file atomically."""
@@ -118,8 +258,11 @@ class Extremal(Result):
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> Extremal:
+    def from_dict(cls, d: Mapping[str, Any], problem: Any = None) -> Extremal:
+        """Read an extremal record (any schema version; ``status`` is derived, not read); with
+        ``problem`` the extremal carries it (its dense trajectory and figure need it)."""
         d = dict(d)
+        d.pop("status", None)
         try:
             d["arcs"] = [Arc.from_dict(a) for a in d.get("arcs", [])]
         except (KeyError, TypeError, ValueError) as exc:
@@ -134,8 +277,11 @@ class Extremal(Result):
         for key in ("tf", "costate0"):
             if key not in d:
                 raise GuessError(f"an extremal record needs '{key}'")
-        return super().from_dict(d)
+        ext = super().from_dict(d)
+        ext.problem = problem
+        return ext
 
     @classmethod
-    def from_json(cls, path: str | Path) -> Extremal:
-        return cls.from_dict(read_json_object(path, "extremal file"))
+    def from_json(cls, path: str | Path, problem: Any = None) -> Extremal:
+        """Read an extremal file; with ``problem`` the extremal carries it."""
+        return cls.from_dict(read_json_object(path, "extremal file"), problem)

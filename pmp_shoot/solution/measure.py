@@ -132,30 +132,18 @@ def _kinds(flow: HamiltonianFlow, sigma: np.ndarray, mode: Sequence[int] | None)
     """Per control: its constant value (None if it varies) and its kind, on a branch sigma."""
     u: list[float | None] = []
     kinds: list[str] = []
-    for j, law_kind in enumerate(flow.law_kinds):
+    for j in range(len(flow.law_kinds)):
         md = 0 if mode is None else int(mode[j])
-        ev = flow.control_events(j)
         if md == MODE_SINGULAR:
             u.append(None)
             kinds.append("singular")
         elif md == MODE_REGULARIZED:
             u.append(None)
             kinds.append("smooth")
-        elif law_kind == "bang":
-            u.append(float(flow.hi[j] if sigma[ev[0]] > 0 else flow.lo[j]))
-            kinds.append("bang")
         else:
-            lo_ev = [k for k in ev if flow.event_kind[k] == "lower"]
-            hi_ev = [k for k in ev if flow.event_kind[k] == "upper"]
-            if lo_ev and sigma[lo_ev[0]] < 0:
-                u.append(float(flow.lo[j]))
-                kinds.append("saturated")
-            elif hi_ev and sigma[hi_ev[0]] > 0:
-                u.append(float(flow.hi[j]))
-                kinds.append("saturated")
-            else:
-                u.append(None)
-                kinds.append("smooth")
+            value, arc = flow.branch(j, sigma)
+            u.append(value)
+            kinds.append(arc)
     return u, kinds
 
 
@@ -256,13 +244,14 @@ def measure(flow: HamiltonianFlow, segments: Sequence, nu: np.ndarray | None = N
         g = flow.grid(Y[rows], S[rows], sg.arc.mode)
         H[rows] = g["H"]
         mode = sg.arc.mode
+        V = flow.maximum_violation(Y[rows], g["u"])
         for j, law_kind in enumerate(flow.law_kinds):
             if mode is not None and mode[j] != 0:
                 continue
-            uj, phi = g["u"][:, j], g["phi"][:, j]
-            at_hi = uj >= flow.hi[j]
-            at_lo = uj <= flow.lo[j]
-            v = np.where(at_hi, -phi, np.where(at_lo, phi, np.abs(phi) if law_kind == "smooth" else -np.inf))
+            v = V[:, j]
+            if law_kind == "bang":      # interior values of a bang control: a singular arc, not tested here
+                uj = g["u"][:, j]
+                v = np.where((uj >= flow.hi[j]) | (uj <= flow.lo[j]), v, -np.inf)
             viol[rows] = np.maximum(viol[rows], v)
     tf_free = flow.problem.tf_free
     H_ref = 0.0 if tf_free else (float(H[0]) if len(H) else 0.0)
@@ -277,6 +266,11 @@ def measure(flow: HamiltonianFlow, segments: Sequence, nu: np.ndarray | None = N
               "transversality": float(max([abs(v) for k, v in zip(kinds, g_t) if k == "transversality"],
                                           default=0.0)),
               "hamiltonian_reference": H_ref}
+    leg = flow.legendre(Y) if len(t) else None
+    if leg is not None:
+        k = np.unravel_index(int(np.argmax(leg)), leg.shape)
+        checks["legendre"] = {"max": float(leg[k]), "t": float(t[k[0]]),
+                              "control": flow.problem.control_names[flow.kernels.LEGENDRE_CONTROLS[k[1]]]}
     cost = quadrature_cost(flow, segments, tr) + flow.mayer(tr.end) if tr.converged else math.nan
     return {"trajectory": tr, "arcs": arcs, "hamiltonian_drift": drift, "terminal_error": term,
             "continuity_defect": tr.continuity_defect, "maximum_condition": worst, "cost": cost,

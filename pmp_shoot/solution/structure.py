@@ -21,9 +21,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-KINDS = ("bang+", "bang-", "singular", "smooth", "saturated+", "saturated-", "chattering")
+KINDS = ("bang+", "bang-", "singular", "smooth", "saturated+", "saturated-", "chattering", "off", "sphere")
 _SYMBOL = {"bang+": "+", "bang-": "-", "singular": "S", "smooth": "~", "saturated+": "^", "saturated-": "_",
-           "chattering": "C"}
+           "chattering": "C", "off": "0", "sphere": "o"}
 
 
 @dataclass
@@ -101,7 +101,8 @@ class ControlStructure:
 
     @property
     def sequence(self) -> str:
-        """Compact arc sequence: + - (bang), S (singular, 0 if u = 0), ~ (smooth), ^ _ (saturated)."""
+        """Compact arc sequence: + - (bang), S (singular, 0 if u = 0), ~ (smooth), ^ _ (saturated),
+        0 (off: an L1 dead zone, a coast), o (on a ball's sphere)."""
         return "".join("0" if a.kind == "singular" and a.zero else _SYMBOL[a.kind] for a in self.arcs)
 
 
@@ -128,6 +129,10 @@ class Structure:
             return "chattering"
         if "singular" in kinds:
             return "bang-singular"
+        if kinds <= {"bang+", "bang-", "off"}:
+            return "bang-off-bang"
+        if kinds <= {"sphere", "off"}:
+            return "thrust-coast" if "off" in kinds else "on the ball's sphere"
         return "smooth" if kinds <= {"smooth"} else "smooth with saturated arcs" if kinds & {
             "saturated+", "saturated-"} else "mixed"
 
