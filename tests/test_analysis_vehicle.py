@@ -168,7 +168,10 @@ def test_vehicle_derivatives_against_central_differences(problem, structure):
 # -- the KKT point against shooting ----------------------------------------------------------------
 
 def test_kkt_point_agrees_with_event_driven_shooting(kkt, extremal_I2, vflow):
-    assert kkt.kkt_residual <= 1e-12
+    # the KKT residual sits at the integration's noise floor (DOP853 at rtol = atol = 1e-12 over
+    # ~10 time units with costates of order 10: a few 1e-12); 1e-10 is that floor with a margin,
+    # and the agreement with shooting below (1e-9) is the real check
+    assert kkt.kkt_residual <= 1e-10
     assert abs(kkt.tf - TF_I2) < 1e-9
     t_shoot = np.array(extremal_I2.all_switching_times())
     assert np.max(np.abs(kkt.switching_times - t_shoot)) < 1e-9

@@ -638,14 +638,22 @@ def l1_flow(l0, x0, tf):
         evs.append(ev)
     y, t, arcs = np.array([*x0, *l0, 0.0]), 0.0, []
     u = mode(y[3])
-    while t < tf:
+    # l2 is affine (l2' = -l1, l1 constant): each level is crossed at most once, so the level just
+    # crossed is left out of the next arc's events (restarted on the level, its root would be
+    # found again an instant later, forever); at most three arcs
+    while t < tf and evs and len(arcs) < 3:
         sol = ivp(rhs(u), (t, tf), y, events=evs, dense_output=True)
         arcs.append((sol, u, t, sol.t[-1]))
         y, t = sol.y[:, -1], sol.t[-1]
         if sol.status != 1:
             break
+        fired = next(k for k, te in enumerate(sol.t_events) if len(te))
+        evs = evs[:fired] + evs[fired + 1:]
         # leave the level just crossed in the direction of l2' = -l1
         u = mode(y[3] - 1e-9 * np.sign(y[2]))
+    if t < tf and not evs:      # both levels crossed: the last arc runs to tf with no event
+        sol = ivp(rhs(u), (t, tf), y, dense_output=True)
+        arcs.append((sol, u, t, sol.t[-1]))
     return arcs
 
 

@@ -33,7 +33,8 @@ STATUS_NAMES = {
     2: "step size too small",
     3: "too many steps",
     4: "non-finite values in the state-costate system",
-    5: "a singular control undefined on the way (its feedback divides by zero)",
+    5: ("a control law undefined on the way (it divides by zero: a singular feedback's denominator, or "
+        "lambda_B = 0 for a ball control's direction)"),
 }
 MODES = {"standard": MODE_STANDARD, "singular": MODE_SINGULAR, "regularized": MODE_REGULARIZED}
 #: the largest number of events one integration may record

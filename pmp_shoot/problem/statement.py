@@ -302,6 +302,9 @@ class Problem:
         for what, exprs in groups.items():
             for e in exprs:
                 extra = e.free_symbols - allowed[what]
+                if what == "bounds" and TIME in extra:
+                    raise ProblemError(f"{self.name}: control bounds that depend on t (or on the state) are "
+                                       "not supported yet; write u = b(t) v with constant bounds on v")
                 if extra:
                     bad = ", ".join(sorted(str(s) for s in extra))
                     raise ProblemError(f"{self.name}: the {what} use {bad}, which is not "
