@@ -27,9 +27,9 @@ import numpy as np
 from pmp_shoot.flow import HamiltonianFlow
 from pmp_shoot.io import shipped, write_json
 from pmp_shoot.models import load_problem
-from pmp_shoot.paths.eps import eps_continuation
 from pmp_shoot.shooting.arcspec import specs_from_structure
 from pmp_shoot.singular.bangsingular import BangSingularShooting, solve_structure
+from pmp_shoot.singular.eps_path import eps_continuation
 from pmp_shoot.singular.members import member_structure
 from pmp_shoot.singular.pipeline import solve_singular
 from pmp_shoot.singular.records import load_members, member_parameters, member_shooting, read_member

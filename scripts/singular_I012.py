@@ -25,8 +25,8 @@ from scipy.integrate import solve_ivp
 from pmp_shoot.flow import HamiltonianFlow
 from pmp_shoot.io import shipped, write_json
 from pmp_shoot.models import load_problem
-from pmp_shoot.paths.eps import eps_continuation
 from pmp_shoot.problem import derive
+from pmp_shoot.singular.eps_path import eps_continuation
 from pmp_shoot.singular.pipeline import solve_singular
 from pmp_shoot.singular.records import member_parameters, member_shooting, read_member
 

@@ -11,8 +11,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "pmp_shoot"
 
 #: bottom to top, as in docs/architecture.md
-LAYERS = ["runs", "errors", "io", "results", "problem", "flow", "solution", "shooting", "direct", "singular",
-          "analysis", "paths", "solver", "api", "atlas", "plots", "cli"]
+LAYERS = ["runs", "errors", "io", "results", "problem", "flow", "solution", "shooting", "paths", "direct",
+          "singular", "analysis", "solver", "api", "atlas", "plots", "cli"]
 #: the shipped problems import the public API (``from pmp_shoot import ...``) and the problem layer
 MODELS_MAY_IMPORT = {"__init__", "errors", "problem"}
 #: who may load a shipped model by its name (a command line option, an atlas task sent to a worker)

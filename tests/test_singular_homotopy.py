@@ -19,7 +19,7 @@ from pmp_shoot.flow import HamiltonianFlow
 from pmp_shoot.io import JsonlStore, shipped
 from pmp_shoot.models import load_problem
 from pmp_shoot.paths.engine import PathOptions, follow
-from pmp_shoot.paths.eps import eps_continuation
+from pmp_shoot.singular.eps_path import eps_continuation
 from pmp_shoot.singular.family import RegularizedFamily
 from pmp_shoot.singular.members import sweep_record
 from pmp_shoot.singular.pipeline import solve_singular

@@ -67,11 +67,11 @@ from ..errors import InputError, PmpError
 from ..flow.flow import HamiltonianFlow
 from ..models import load_problem
 from ..paths.engine import STATUS_ACCUMULATION, STATUS_COMPLETED, PathOptions, follow
-from ..paths.eps import Continuation, eps_continuation
 from ..paths.family import ProblemFamily
 from ..problem.statement import Problem
 from ..shooting.solve import solve_guess
 from ..singular import singular_from_transcription
+from ..singular.eps_path import Continuation, eps_continuation
 from ..singular.pipeline import choose_eps
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict
@@ -281,7 +281,7 @@ def solve_start(problem: Problem, flow: HamiltonianFlow, start: Mapping[str, Any
 
 
 def _eps_continuation(clock: _Clock, tol: float | None = None) -> Continuation:
-    """THE eps continuation (`pmp_shoot.paths.eps.eps_continuation`, as ``pmp-shoot solve --singular``
+    """THE eps continuation (`pmp_shoot.singular.eps_path.eps_continuation`, as ``pmp-shoot solve --singular``
     uses it), stopped once the cell's budget is spent (the homotopy then ends with that reason and
     keeps its members)."""
     return eps_continuation(tol, stop=lambda: "the cell's time budget is spent" if clock.spent else None)

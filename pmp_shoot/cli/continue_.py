@@ -34,10 +34,10 @@ from ..errors import InputError
 from ..flow.flow import HamiltonianFlow
 from ..io import shipped, shipped_guess, shipped_member, write_json
 from ..paths.engine import PathOptions, follow
-from ..paths.eps import eps_continuation
 from ..paths.family import ProblemFamily
 from ..paths.store import RunStore
 from ..shooting.solve import solve_guess
+from ..singular.eps_path import eps_continuation
 from ..singular.family import RegularizedFamily
 from ..singular.pipeline import eps_homotopy
 from ..singular.records import member_eps, member_parameters, member_shooting, read_member, summarize_sweep

@@ -19,7 +19,7 @@ from typing import Any
 from ..errors import InputError
 from ..flow import HamiltonianFlow
 from ..io import remove_stale, shipped, shipped_member, write_json
-from ..paths.eps import eps_continuation
+from ..singular.eps_path import eps_continuation
 from ..singular.pipeline import SingularSolution, singular_from_transcription, solve_singular
 from ..singular.records import member_parameters, member_shooting, read_member
 from ..singular.regularization import control_index

@@ -14,9 +14,10 @@ The path of ``pmp-shoot solve --singular CONTROL`` and of `singular_from_transcr
 4. optionally the finite bang-singular structure of the last member (`bangsingular`): square and
    exact for order-1 arcs, least squares (its residual floor reported) for order 2.
 
-The continuation engine lives in the layer above (`pmp_shoot.paths`): the caller passes it as
-``continuation(family, z0, start, target, spec) -> PathResult`` (the command line builds it with
-`pmp_shoot.paths.engine.follow`), so that this layer imports nothing from above.
+The continuation is THE engine (`pmp_shoot.paths`, the layer below) in natural steps of log eps
+(`pmp_shoot.singular.eps_path.eps_continuation`); a caller passes its own
+``continuation(family, z0, start, target, spec) -> PathResult`` only to stop early or to change
+the corrector's tolerance.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from ..shooting.arcspec import specs_from_structure
 from ..shooting.solve import extremal_of
 from ..solution.structure import Structure
 from .bangsingular import BangSingularShooting, solve_structure
+from .eps_path import Continuation, eps_continuation
 from .family import RegularizedFamily
 from .members import MemberOptions, member_structure
 from .records import load_members, member_shooting, summarize
@@ -55,8 +57,6 @@ from .regularization import (
     stiffness_exponent,
 )
 
-#: ``continuation(family, z0, start, target, spec)``: THE engine's follow with the eps options
-Continuation = Callable[[RegularizedFamily, np.ndarray, float, float, Mapping[str, Any] | None], Any]
 Log = Callable[[str], None]
 
 
@@ -75,7 +75,7 @@ def _quiet(_: str) -> None:
 
 
 def eps_homotopy(family: RegularizedFamily, shoot: RegularizedShooting, z: np.ndarray, eps_values: list[float], *,
-                 continuation: Continuation, store: JsonlStore | None = None, log: Log | None = None,
+                 continuation: Continuation | None = None, store: JsonlStore | None = None, log: Log | None = None,
                  solve_start: bool = True) -> Homotopy:
     """The members at ``eps_values`` (decreasing; the first is the start's eps): the start solved
     and measured (unless ``solve_start`` is False: it is the stored last member of a resumed run),
@@ -97,7 +97,7 @@ def eps_homotopy(family: RegularizedFamily, shoot: RegularizedShooting, z: np.nd
         say(_line(rec))
     for a, b in zip(eps_values[:-1], eps_values[1:]):
         t0 = time.perf_counter()
-        res = continuation(family, z, a, b, family.describe(shoot))
+        res = (continuation or eps_continuation())(family, z, a, b, family.describe(shoot))
         pts = [p for p in getattr(res, "points", []) if getattr(p, "phase", "path") == "path"]
         last = pts[-1] if pts else None
         if last is None or not abs(last.value / b - 1.0) <= 1e-9 or not bool(last.record.get("converged", True)):
@@ -253,7 +253,7 @@ def bang_singular_candidate(shoot: RegularizedShooting, z: np.ndarray, *, min_si
 
 
 def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: RegularizedShooting, z: np.ndarray,
-                   eps_min: float, *, continuation: Continuation, jsonl: str | Path | None = None,
+                   eps_min: float, *, continuation: Continuation | None = None, jsonl: str | Path | None = None,
                    bang_singular: bool = False, reference_tf: float | None = None, per_decade: int = 4,
                    options: MemberOptions | None = None, tol: float = 2e-9, log: Log | None = None,
                    start: Mapping[str, Any] | None = None, nodes: Callable[[float], int] | None = None
@@ -313,7 +313,8 @@ def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: Regularized
 
 
 def singular_from_transcription(problem, values: Mapping[str, float] | None = None, control: int | str | None = None,
-                                *, continuation: Continuation, grid: int = 2000, transcription: Any = None,
+                                *, continuation: Continuation | None = None, grid: int = 2000,
+                                transcription: Any = None,
                                 eps: float | None = None, eps_min: float = 1e-6, jsonl: str | Path | None = None,
                                 bang_singular: bool = True, transcription_options: Mapping[str, Any] | None = None,
                                 log: Log | None = None, **options: Any) -> SingularSolution:

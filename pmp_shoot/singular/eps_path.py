@@ -1,8 +1,8 @@
-"""The eps homotopy's continuation: THE engine from one regularization eps to the next.
+"""The eps homotopy's continuation: THE engine (`pmp_shoot.paths.engine.follow`) from one
+regularization eps to the next, in natural steps of log eps.
 
-The singular layer (`pmp_shoot.singular.pipeline`) sits below the paths layer, so it takes its
-continuation as an argument; this is the one it is given everywhere (the command line, the atlas,
-the scripts).
+The default continuation of `pmp_shoot.singular.pipeline`; a caller passes its own only to stop
+it early (an atlas cell's time budget: ``stop``) or to change the corrector's tolerance.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from ..singular.family import RegularizedFamily
-from .engine import STATUS_STOPPED, PathOptions, PathResult, follow
+from ..paths.engine import STATUS_STOPPED, PathOptions, PathResult, follow
+from .family import RegularizedFamily
 
 Continuation = Callable[[RegularizedFamily, Any, float, float, "Mapping[str, Any] | None"], PathResult]
 
