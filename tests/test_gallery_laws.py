@@ -124,8 +124,10 @@ def test_verify_gives_the_verdict_that_applies(name, solved, tmp_path, capsys):
     _, _, path = solved[name]
     out = tmp_path / "v.json"
     code = main(["verify", "--model", name, "--extremal", str(path), "--json", str(out)])
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     verdict, ok = VERDICTS[name]
+    assert out.exists(), (code, text, captured.err)
     d = json.loads(out.read_text())
     assert d["ok"] is ok and (code == 0) is ok
     assert verdict in d["summary"]

@@ -14,7 +14,7 @@ import argparse
 import sys
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TextIO
 
 from ..errors import InputError
 from ..flow import HamiltonianFlow
@@ -52,8 +52,10 @@ def _start(args: argparse.Namespace, problem, values: Mapping[str, float]) -> tu
     return (read_member(shipped(member[0]), problem.n), member[0]) if member else (None, "transcription")
 
 
-def print_solution(sol: SingularSolution, out=sys.stdout) -> None:
-    """The sequence table, the last member's singular arcs, the limit."""
+def print_solution(sol: SingularSolution, out: TextIO | None = None) -> None:
+    """The sequence table, the last member's singular arcs, the limit (to ``out``, default the
+    current ``sys.stdout``)."""
+    out = out or sys.stdout
     print(f"{'eps':>10} {'t_f':>14} {'cost':>14} {'max|H|':>9} {'|x-xf|':>9} {'arcs':>4} {'nodes':>5}", file=out)
     for r in sol.sequence:
         print(f"{r['eps']:10.3e} {r['tf']:14.10f} {r['cost']:14.10f} {r['hamiltonian_drift']:9.1e} "

@@ -174,8 +174,10 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if d["ok"] else EXIT_NOT_CONVERGED
 
 
-def print_report(r: dict, out: TextIO = sys.stdout) -> None:
-    """The report: each hypothesis with pass/fail and its number, and the sensitivity table."""
+def print_report(r: dict, out: TextIO | None = None) -> None:
+    """The report: each hypothesis with pass/fail and its number, and the sensitivity table
+    (to ``out``, default the current ``sys.stdout``, looked up at the call)."""
+    out = out or sys.stdout
     if r.get("conjugate_points") is not None:
         _print_conjugate(r, out)
     else:
