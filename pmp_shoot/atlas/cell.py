@@ -70,6 +70,7 @@ from ..paths.engine import STATUS_ACCUMULATION, STATUS_COMPLETED, PathOptions, f
 from ..paths.eps import Continuation, eps_continuation
 from ..paths.family import ProblemFamily
 from ..problem.statement import Problem
+from ..shooting.newton import RESIDUAL_TOL
 from ..shooting.solve import solve_guess
 from ..singular import singular_from_transcription
 from ..singular.pipeline import choose_eps
@@ -85,7 +86,7 @@ class CellOptions:
     """How a cell is computed (every option is part of the atlas's fingerprint)."""
 
     nodes: int = 5                       # segments of event-driven multiple shooting on the paths
-    tol: float = 1e-10                   # the shooting residual tolerance
+    tol: float = RESIDUAL_TOL            # the shooting residual tolerance
     steps: int = 10                      # continuation steps per grid step (its largest step)
     max_points: int = 200                # points of one continuation from cell to cell
     branches: int = 2                    # branches continued from cell to cell (the best ones)

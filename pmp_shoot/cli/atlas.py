@@ -46,6 +46,7 @@ from ..atlas.grid import MAX_CELLS
 from ..errors import InputError, PmpError
 from ..io import read_json_object, shipped, shipped_guess
 from ..problem import Problem
+from ..shooting.newton import RESIDUAL_TOL
 from ..solution.guess import guess_from_dict
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
@@ -124,7 +125,7 @@ def add_parser(sub, model: CommandModel | None = None) -> None:
     c = p.add_argument_group("cells")
     c.add_argument("--nodes", type=segments, default=5, metavar="N",
                    help=f"multiple-shooting segments of the continuation (default 5, at most {MAX_SEGMENTS})")
-    c.add_argument("--tol", type=tolerance, default=1e-10, help="residual tolerance (default 1e-10)")
+    c.add_argument("--tol", type=tolerance, default=RESIDUAL_TOL, help=f"residual tolerance (default {RESIDUAL_TOL:g})")
     c.add_argument("--steps", type=step_count, default=10, metavar="N",
                    help="continuation steps per grid step at most (default 10)")
     c.add_argument("--branches", type=positive_int, default=2, metavar="N",

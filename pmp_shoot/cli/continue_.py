@@ -37,6 +37,7 @@ from ..paths.engine import PathOptions, follow
 from ..paths.eps import eps_continuation
 from ..paths.family import ProblemFamily
 from ..paths.store import RunStore
+from ..shooting.newton import RESIDUAL_TOL
 from ..shooting.solve import solve_guess
 from ..singular.family import RegularizedFamily
 from ..singular.pipeline import eps_homotopy
@@ -95,7 +96,8 @@ def add_parser(sub, model: CommandModel | None = None) -> None:
                                                    "Extremal JSON (default: the shipped start, else lambda(0) = 0)")
     p.add_argument("--nodes", type=segments, default=5, metavar="N",
                    help=f"multiple-shooting segments (default 5, at most {MAX_SEGMENTS})")
-    p.add_argument("--tol", type=tolerance, default=1e-10, help="the corrector's residual tolerance (default 1e-10)")
+    p.add_argument("--tol", type=tolerance, default=RESIDUAL_TOL,
+                   help=f"the corrector's residual tolerance (default {RESIDUAL_TOL:g})")
     p.add_argument("--method", choices=("arclength", "natural"), default="arclength",
                    help="arclength (folds passed; default) or natural-parameter steps")
     p.add_argument("--predictor", choices=("tangent", "secant"), default="tangent", help="predictor (default tangent)")

@@ -44,7 +44,7 @@ from ..results import Result
 from ..shooting.arcspec import specs_from_structure
 from ..shooting.bangsingular import BangSingularShooting
 from ..shooting.formulations import MultipleShooting
-from ..shooting.newton import NewtonOptions
+from ..shooting.newton import RESIDUAL_TOL, NewtonOptions
 from ..shooting.solve import SHOOTING, refine_structure, shoot, solve_formulation
 from ..solution.extremal import Extremal
 from ..solution.structure import Structure
@@ -52,6 +52,9 @@ from .data import InitialGuess, Transcription
 from .detection import detect_structure
 from .transcription import DEFAULTS
 from .transcription import solve as transcribe
+
+#: the segment counts of event-driven multiple shooting from a transcription, tried in turn
+WARM_START_NODES = (10, 20)
 
 
 @dataclass(kw_only=True)
@@ -89,7 +92,8 @@ def shoot_multiple(flow: HamiltonianFlow, tr: Transcription, nodes: int = 10, op
     return ext
 
 
-def shoot_switching_times(flow: HamiltonianFlow, tr: Transcription, st: Structure, tol: float = 1e-10) -> Extremal:
+def shoot_switching_times(flow: HamiltonianFlow, tr: Transcription, st: Structure, tol: float = RESIDUAL_TOL
+                          ) -> Extremal:
     """Switching-time shooting of the bang-bang structure ``st`` from the transcription's lambda(0)
     and t_f (`pmp_shoot.shooting.solve.refine_structure`); if it converges, event-driven multiple
     shooting (3, then 5 segments) from its result, which lets the maximum condition change the
@@ -165,7 +169,7 @@ def _record(tr: Transcription, st: Structure | None, routes: list[dict]) -> dict
 
 def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
                transcription: Transcription | None = None, flow: HamiltonianFlow | None = None,
-               nodes: Sequence[int] = (10, 20), tol: float = 1e-10, verbose: bool = False,
+               nodes: Sequence[int] = WARM_START_NODES, tol: float = RESIDUAL_TOL, verbose: bool = False,
                stream: TextIO | None = None, **options: Any) -> WarmStart:
     """transcription -> structure -> shooting (module docstring); a `WarmStart` (converged when
     its extremal is).  ``options`` go to `pmp_shoot.direct.transcription.solve` (grid, grids,
@@ -280,7 +284,8 @@ COARSE_GRID = 200
 
 
 def warm_start_from_guess(flow: HamiltonianFlow, guess: Any, *, grid: int = 1000, coarse: int | None = COARSE_GRID,
-                          tol: float = 1e-10, controls: str = DEFAULTS["controls"], nodes: Sequence[int] = (10, 20),
+                          tol: float = RESIDUAL_TOL, controls: str = DEFAULTS["controls"],
+                          nodes: Sequence[int] = WARM_START_NODES,
                           **options: Any) -> Extremal:
     """The transcription route of a globalized solve: the Heun NLP from the guess's own trajectory
     (`guess_transcription_start`; ``guess`` has ``costate0``, ``tf`` and optionally ``state0``),

@@ -10,6 +10,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from ..results import Result
+from ..shooting.newton import RESIDUAL_TOL
 from .lines import PathPoint
 
 #: why a path ended (``PathResult.status``)
@@ -58,7 +59,7 @@ class PathOptions:
     hmin: float | None = None
     max_dq: float | None = None
     max_points: int = 100000
-    tol: float = 1e-10                    # corrector tolerance on |S|
+    tol: float = RESIDUAL_TOL             # corrector tolerance on |S|
     max_newton: int = 8
     contraction: float = 0.9
     easy: int = 3                         # iterations <= easy: the step grows

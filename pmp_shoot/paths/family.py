@@ -36,7 +36,7 @@ from ..errors import InputError
 from ..flow.flow import HamiltonianFlow
 from ..problem.statement import Problem
 from ..shooting.formulations import MultipleShooting
-from ..shooting.newton import NewtonOptions, NewtonReport
+from ..shooting.newton import RESIDUAL_TOL, NewtonOptions, NewtonReport
 from ..shooting.solve import extremal_of
 from ..solution.measure import measure
 from ..solution.structure import Structure
@@ -60,7 +60,7 @@ class ProblemFamily:
 
     def __init__(self, problem: Problem | HamiltonianFlow, parameter: str, values: Mapping[str, float] | None = None,
                  *, nodes: int = 5, fractions: Sequence[float] | None = None, npoints: int = 401,
-                 merge_tol: float = 1e-7, tol: float = 1e-10) -> None:
+                 merge_tol: float = 1e-7, tol: float = RESIDUAL_TOL) -> None:
         if isinstance(problem, HamiltonianFlow):
             base = problem.with_parameters(dict(values or {})) if values else problem
         else:

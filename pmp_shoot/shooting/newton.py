@@ -37,13 +37,15 @@ from ..results import Result
 
 Fun = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 GLOBALIZATIONS = ("line-search", "trust-region", "none")
+#: the default residual tolerance of shooting (|S| <= tol): the one place this default is written
+RESIDUAL_TOL = 1e-10
 
 
 @dataclass(frozen=True)
 class NewtonOptions:
     """Options of `newton` (see the module docstring)."""
 
-    tol: float = 1e-10
+    tol: float = RESIDUAL_TOL
     max_iter: int = 30
     globalization: str = "line-search"
     trust_method: str = "dogbox"
@@ -169,7 +171,7 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
     # polish: plain Newton steps kept while they reduce the merit
     z = best_z
     for _ in range(opt.polish):
-        if best <= 1e-13 * max(1.0, opt.tol / 1e-10) and m == nz:
+        if best <= 1e-13 * max(1.0, opt.tol / RESIDUAL_TOL) and m == nz:
             break
         try:
             r, J = f(z)

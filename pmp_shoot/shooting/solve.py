@@ -24,11 +24,11 @@ from ..runs import runs
 from ..solution.extremal import Extremal
 from ..solution.measure import measure, symmetry_report
 from .formulations import Formulation, MultipleShooting, SwitchingTimeShooting
-from .newton import NewtonOptions, NewtonReport, newton
+from .newton import RESIDUAL_TOL, NewtonOptions, NewtonReport, newton
 
 #: Newton options of event-driven shooting (the vehicle's simple shooting has cond ~1e7: a
 #: trust region with the exact Jacobian, then Newton polish)
-SHOOTING = NewtonOptions(tol=1e-10, globalization="trust-region", trust_method="dogbox", max_nfev=300, polish=6)
+SHOOTING = NewtonOptions(tol=RESIDUAL_TOL, globalization="trust-region", trust_method="dogbox", max_nfev=300, polish=6)
 #: Newton options of switching-time shooting (well conditioned: damped Newton)
 SWITCHING_TIMES = NewtonOptions(tol=1e-11, globalization="line-search", max_iter=30, polish=0)
 
@@ -178,7 +178,7 @@ def _signs(arcs) -> list[tuple]:
 
 def solve_guess(flow: HamiltonianFlow, costate0: Sequence[float], tf: float | None, *,
                 arcs: Sequence[Mapping] | None = None, nodes: int = 3, fallback_nodes: int | None = 5,
-                tol: float = 1e-10) -> Extremal:
+                tol: float = RESIDUAL_TOL) -> Extremal:
     """Refine the guess's structure first (when it carries bang-bang arcs), then solve by
     event-driven multiple shooting.  ``ext.extra["refinement"]`` records the first stage."""
     refinement = None

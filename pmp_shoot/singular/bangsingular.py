@@ -16,7 +16,7 @@ from ..errors import ShootingError
 from ..results import Result
 from ..shooting.arcspec import ArcSpec, parse_structure
 from ..shooting.bangsingular import BangSingularShooting
-from ..shooting.newton import NewtonOptions, NewtonReport, newton
+from ..shooting.newton import RESIDUAL_TOL, NewtonOptions, NewtonReport, newton
 
 __all__ = ["ArcSpec", "BangSingularResult", "BangSingularShooting", "arcs_json", "parse_structure", "solve_structure",
            "structure_newton"]
@@ -82,7 +82,7 @@ def arcs_json(shoot: BangSingularShooting, z: np.ndarray) -> list[dict]:
     return out
 
 
-def structure_newton(shoot: BangSingularShooting, tol: float = 1e-10, max_nfev: int = 200) -> NewtonOptions:
+def structure_newton(shoot: BangSingularShooting, tol: float = RESIDUAL_TOL, max_nfev: int = 200) -> NewtonOptions:
     """THE Newton's options: damped Newton (least squares as fallback) for a square system,
     trust-region reflective least squares with Gauss-Newton polish for an over-determined one."""
     if shoot.size == shoot.unknowns:
@@ -91,7 +91,7 @@ def structure_newton(shoot: BangSingularShooting, tol: float = 1e-10, max_nfev: 
     return NewtonOptions(tol=tol, globalization="trust-region", trust_method="trf", max_nfev=max_nfev, polish=8)
 
 
-def solve_structure(shoot: BangSingularShooting, z0: np.ndarray, *, tol: float = 1e-10, max_nfev: int = 200,
+def solve_structure(shoot: BangSingularShooting, z0: np.ndarray, *, tol: float = RESIDUAL_TOL, max_nfev: int = 200,
                     rank_tol: float = 1e-10, inspect: bool = True, samples: int = 101) -> BangSingularResult:
     """THE Newton on the bang-singular system from z0 (`structure_newton`); the counts, rank,
     residual groups and, with ``inspect``, the checks along the result.  Never raises for

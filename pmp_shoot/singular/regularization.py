@@ -43,7 +43,7 @@ from ..flow.flow import HamiltonianFlow
 from ..problem.codegen import MODE_REGULARIZED, MODE_STANDARD
 from ..shooting.assembly import ArcMode
 from ..shooting.formulations import MultipleShooting
-from ..shooting.newton import NewtonOptions, NewtonReport, newton
+from ..shooting.newton import RESIDUAL_TOL, NewtonOptions, NewtonReport, newton
 
 #: systems with more unknowns than this get a sparse Jacobian
 SPARSE_ABOVE = 400
@@ -213,7 +213,7 @@ def eps_sequence(eps_start: float, eps_min: float, per_decade: int = 4) -> list[
     return [eps_start * 10.0 ** (-j / per_decade) for j in range(max(k, 0) + 1)]
 
 
-def member_newton(shoot: RegularizedShooting, tol: float = 1e-10, max_iter: int = 40) -> NewtonOptions:
+def member_newton(shoot: RegularizedShooting, tol: float = RESIDUAL_TOL, max_iter: int = 40) -> NewtonOptions:
     """THE Newton's options for a regularized member: damped Newton with the exact (sparse)
     Jacobian, least squares as a fallback on small systems, a few polish steps."""
     small = shoot.unknowns <= 600
@@ -221,7 +221,8 @@ def member_newton(shoot: RegularizedShooting, tol: float = 1e-10, max_iter: int 
                          armijo=1e-4, max_halvings=8, polish=3, fallback=small, max_nfev=60)
 
 
-def solve_member(shoot: RegularizedShooting, z0: np.ndarray, tol: float = 1e-10, max_iter: int = 40) -> NewtonReport:
+def solve_member(shoot: RegularizedShooting, z0: np.ndarray, tol: float = RESIDUAL_TOL, max_iter: int = 40
+                 ) -> NewtonReport:
     """Newton on the regularized shooting function from z0 (a report, never an exception)."""
     return newton(lambda z: shoot(z, jacobian=True), np.asarray(z0, float), member_newton(shoot, tol, max_iter))
 
