@@ -18,7 +18,7 @@ __version__ = "0.2.0"
 
 _API = ("solve", "transcribe", "verify", "continuation")
 _OBJECTS = {"Extremal": ".solution.extremal", "Status": ".solution.extremal", "HamiltonianFlow": ".flow.flow",
-            "Guess": ".solution.guess", "Structure": ".solution.structure"}
+            "Guess": ".solution.guess", "Structure": ".solution.structure", "SolveOptions": ".solver"}
 
 
 def __getattr__(name: str):
@@ -34,5 +34,5 @@ def __getattr__(name: str):
 
 
 __all__ = ["Ball", "Branch", "Control", "ControlLaw", "Event", "Extremal", "Guess", "HamiltonianFlow", "ModelData",
-           "PmpError", "Problem", "Status", "Structure", "continuation", "free", "register_law", "solve", "t",
-           "transcribe", "verify"]
+           "PmpError", "Problem", "SolveOptions", "Status", "Structure", "continuation", "free", "register_law",
+           "solve", "t", "transcribe", "verify"]

@@ -2,9 +2,10 @@
 
     from pmp_shoot import Problem, Control, free, solve, transcribe, verify, continuation
 
-- `solve(problem, guess)`: the globalized solve (`pmp_shoot.solver`) from a guess (a `Guess`, a
-  guess record ``{"costate0": ..., "tf": ...}`` or a JSON file), or from a transcription when no
-  guess is given; an `Extremal`;
+- `solve(problem, guess, options=SolveOptions(...))`: the one orchestrator (`pmp_shoot.solver`)
+  from a guess (a `Guess`, a guess record ``{"costate0": ..., "tf": ...}``, an Extremal or a JSON
+  file), or with no guess from the start the model ships, else a transcription -- the routes of
+  ``pmp-shoot solve``; an `Extremal` (a `SingularSolution` where the regularization is the route);
 - `transcribe(problem)`: the direct transcription (Heun, IPOPT); a `Transcription`;
 - `verify(extremal)`: second-order conditions (SSC for bang-bang extremals, conjugate points
   otherwise); a `VerifyReport`;
@@ -24,14 +25,15 @@ from .analysis.verify import VerifyReport
 from .analysis.verify import verify as _verify
 from .direct.data import Transcription
 from .direct.transcription import solve as _transcribe
-from .direct.warmstart import solve_from_transcription
 from .errors import InputError
 from .flow.flow import HamiltonianFlow
 from .paths import PathOptions, PathResult, ProblemFamily, follow
 from .paths.store import RunStore, run_path
 from .problem.statement import Problem
+from .singular.pipeline import SingularSolution
 from .solution.extremal import Extremal
 from .solution.guess import Guess, guess_from_dict, load_guess
+from .solver import SolveOptions
 from .solver import solve as _solve
 
 
@@ -47,13 +49,13 @@ def _guess(problem: Problem, guess: Any) -> Guess:
     raise InputError(f"a guess is a Guess, a mapping, an Extremal or a JSON file, got {type(guess).__name__}")
 
 
-def solve(problem: Problem, guess: Any = None, *, parameters: Mapping[str, float] | None = None,
-          strategy: str = "auto", **options: Any) -> Extremal:
-    """The best extremal reachable from ``guess`` (module docstring); from a transcription
-    (``options``: its grid, controls, ...) when there is no guess."""
-    if guess is None:
-        return solve_from_transcription(problem, problem.parameter_values(parameters), **options)
-    return _solve(problem, _guess(problem, guess), parameters=parameters, strategy=strategy, **options)
+def solve(problem: Problem, guess: Any = None, *, options: SolveOptions | None = None,
+          parameters: Mapping[str, float] | None = None, **changes: Any) -> Extremal | SingularSolution:
+    """The best extremal reachable from ``guess`` (module docstring), by the routes
+    `pmp_shoot.solver.solve` decides; ``changes``: options by name (``tol``, ``strategy``,
+    ``grid``, ``controls``, ...: `SolveOptions`) on top of ``options``."""
+    start = None if guess is None else _guess(problem, guess)
+    return _solve(problem, start, options=options, parameters=parameters, **changes)
 
 
 def transcribe(problem: Problem, parameters: Mapping[str, float] | None = None, **options: Any) -> Transcription:

@@ -10,6 +10,7 @@ that are written to files have a versioned JSON form: ``to_dict`` adds ``"schema
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, TypeVar
@@ -65,3 +66,18 @@ class Result:
                 d = cls.upgrade(d, int(v))
         names = {f.name for f in dataclasses.fields(cls) if f.init}
         return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def route_record(route: str, ext: Any = None, seconds: float = 0.0, reason: str | None = None
+                 ) -> dict[str, Any]:
+    """One route's record, the one format every route is recorded in (the orchestrator's, the
+    warm start's, the atlas's): {route, converged, reason, tf, cost, seconds, kept}
+    (``ext`` None: a route that could not be set up, ``reason`` why)."""
+    tf = cost = None
+    if ext is not None:
+        tf = float(ext.tf) if math.isfinite(float(getattr(ext, "tf", math.nan))) else None
+        c = float(getattr(ext, "cost", math.nan))
+        cost = c if math.isfinite(c) else None
+    return {"route": route, "converged": bool(ext.converged) if ext is not None else False,
+            "reason": reason if reason is not None else (ext.reason if ext is not None else ""),
+            "tf": tf, "cost": cost, "seconds": float(seconds), "kept": False}

@@ -70,6 +70,7 @@ from ..paths.engine import STATUS_ACCUMULATION, STATUS_COMPLETED, PathOptions, f
 from ..paths.eps import Continuation, eps_continuation
 from ..paths.family import ProblemFamily
 from ..problem.statement import Problem
+from ..results import route_record
 from ..shooting.newton import RESIDUAL_TOL
 from ..shooting.solve import solve_guess
 from ..singular import singular_from_transcription
@@ -77,6 +78,7 @@ from ..singular.pipeline import choose_eps
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict
 from ..solution.structure import Structure
+from ..solver import SolveOptions
 from ..solver import solve as globalized_solve
 from .records import SAME_COST, CellRecord, branch_from_extremal, branch_from_singular, failed_branch, structure_class
 
@@ -263,14 +265,12 @@ def solve_start(problem: Problem, flow: HamiltonianFlow, start: Mapping[str, Any
     for strategy in ("newton", "structure"):
         t0 = time.perf_counter()
         try:
-            ext = globalized_solve(problem, guess, parameters=dict(flow.values), flow=flow, strategy=strategy,
-                                   tol=options.tol)
+            ext = globalized_solve(problem, guess, options=SolveOptions(strategy=strategy, tol=options.tol), flow=flow)
         except PmpError as exc:
-            routes.append({"route": f"solve ({strategy})", "converged": False, "reason": str(exc),
-                           "seconds": time.perf_counter() - t0})
+            routes.append(route_record(f"solve ({strategy})", None, time.perf_counter() - t0, str(exc)))
             continue
-        routes.append({"route": f"solve ({strategy})", "converged": bool(ext.converged), "reason": ext.reason,
-                       "tf": ext.tf, "seconds": time.perf_counter() - t0})
+        routes.append(route_record(f"solve ({strategy})", ext, time.perf_counter() - t0))
+        routes[-1]["kept"] = bool(ext.converged)
         if ext.converged:
             branches.append(shooting_branch(problem, flow, ext, route=f"solve ({strategy})", branch_id=f"{key}/start",
                                             origin=ref, options=options))
@@ -356,7 +356,7 @@ def transcription_route(problem: Problem, flow: HamiltonianFlow, key: str, optio
         ws = warm_start(problem, values, transcription=tr, flow=flow, tol=options.tol)
         ext = ws.extremal
         routes.append({"route": "transcription warm start", "converged": bool(ws.converged), "reason": ws.reason,
-                       "methods": [r.get("method") for r in ws.routes], "seconds": time.perf_counter() - t1})
+                       "methods": [r.get("route") for r in ws.routes], "seconds": time.perf_counter() - t1})
         if ext is not None:
             branches.append(shooting_branch(problem, flow, ext, route="transcription warm start", options=options,
                                             branch_id=f"{key}/transcription", origin=ref))

@@ -13,6 +13,7 @@ from ..io import check_distinct, check_output
 from ..models import DEFAULT as DEFAULT_MODEL
 from ..models import load_problem
 from ..problem import Problem
+from ..solver import SolveOptions
 
 
 def number(text: str, ok: Callable[[float], bool] = math.isfinite, message: str = "expected a finite number") -> float:
@@ -265,3 +266,22 @@ def check_outputs(**outputs):
         if kind != "directory":
             named[flag] = path
     check_distinct(named)
+
+
+def solve_options(args: argparse.Namespace, **changes) -> SolveOptions:
+    """The `pmp_shoot.solver.SolveOptions` of ``pmp-shoot solve``'s options (``--strategy``,
+    ``--tol``, ``--multiple-shooting`` N: N segments and no second count, ``--grid``,
+    ``--controls``, ``--from-transcription``: no shipped start, ``--eps-min``, ``--bang-singular``,
+    ``--jsonl``); an option not given keeps the default of `SolveOptions`; ``changes`` on top."""
+    d = SolveOptions()
+    m = getattr(args, "multiple_shooting", None)
+    given = {"strategy": getattr(args, "strategy", None), "tol": getattr(args, "tol", None),
+             "grid": getattr(args, "grid", None), "controls": getattr(args, "controls", None),
+             "eps_min": getattr(args, "eps_min", None), "jsonl": getattr(args, "jsonl", None)}
+    opts = {k: v for k, v in given.items() if v is not None}
+    if m:
+        opts.update(nodes=m, fallback_nodes=None, warm_start_nodes=(m,))
+    opts["shipped"] = not getattr(args, "from_transcription", False)
+    opts["bang_singular"] = bool(getattr(args, "bang_singular", False))
+    opts.update(changes)
+    return d.replace(**opts)

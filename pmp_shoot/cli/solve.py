@@ -1,31 +1,32 @@
 """``pmp-shoot solve``: from a costate guess (or none) to a verified extremal, for any problem.
 
-The start is ``--guess FILE``, else the start the package ships for the problem at these
-parameters (the paper's I = 2 costates with Table 1's structure for the underwater vehicle),
-else a transcription (said so on the first line).  A guess with a bang-bang structure is refined
-by switching-time shooting first, then event-driven multiple shooting verifies it.
+The route is decided by the one orchestrator (`pmp_shoot.solver.orchestrate`, the same as
+``pmp_shoot.solve``); this module turns the options into `pmp_shoot.solver.SolveOptions`
+(`pmp_shoot.cli.options.solve_options`), prints and writes.  The start is ``--guess FILE``, else
+the start the package ships for the problem at these parameters (the paper's I = 2 costates with
+Table 1's structure for the underwater vehicle; a regularized member where one is shipped), else
+a transcription (said so on the first line).  A guess with a bang-bang structure is refined by
+switching-time shooting first, then event-driven multiple shooting verifies it.
 
-A ``--guess`` goes through the globalized solve (`pmp_shoot.solver.solve`, ``--strategy``; auto:
-newton, then the structure the guess produces, then a transcription from the guess's own
-trajectory, then one from generic starts, until a route converges); the routes tried are
-printed on one line (``route: ...``) and recorded in the JSON (``extra.route``: the route of the
-extremal kept, ``extra.routes``: every route's record).  The shipped start (no ``--guess``, no
-``--strategy``) is solved as it is.
+A ``--guess`` goes through the globalized chain (``--strategy``; auto: newton, then the structure
+the guess produces, then a transcription from the guess's own trajectory, then one from generic
+starts, until a route converges); the routes tried are printed on one line (``route: ...``) and
+recorded in the JSON (``extra.route``: the route of the extremal kept, ``extra.routes``: every
+route's record).  The shipped start (no ``--guess``, no ``--strategy``) is solved as it is.
 """
 
 from __future__ import annotations
 
 import argparse
-import time
+import sys
 
 from ..errors import InputError
 from ..flow import HamiltonianFlow
-from ..io import remove_stale, shipped, shipped_guess, shipped_member
-from ..shooting.solve import solve_guess
+from ..io import remove_stale
+from ..singular.pipeline import SingularSolution
 from ..solution.extremal import Extremal
 from ..solution.guess import load_guess
-from ..solver import STRATEGIES
-from ..solver import solve as globalized_solve
+from ..solver import STRATEGIES, SolveOptions, orchestrate
 from .options import (
     MAX_SEGMENTS,
     CommandModel,
@@ -34,12 +35,18 @@ from .options import (
     grid_size,
     problem_values,
     segments,
+    solve_options,
     tolerance,
 )
 from .output import annotate_branch, report
 from .solve_singular import add_options as add_singular_options
+from .solve_singular import progress
+from .solve_singular import report as report_singular
 from .solve_singular import run as run_singular
-from .transcribe import run_from_transcription
+from .transcribe import report_transcription
+
+#: the defaults of the options (one place: `pmp_shoot.solver.SolveOptions`)
+_D = SolveOptions()
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
@@ -53,7 +60,7 @@ def add_parser(sub, model: CommandModel | None = None) -> None:
     p.add_argument("--multiple-shooting", type=segments, default=None, metavar="N",
                    help=f"shooting segments (1 = simple shooting, at most {MAX_SEGMENTS}; default 3, then 5 "
                         "if needed)")
-    p.add_argument("--tol", type=tolerance, default=1e-10, help="residual tolerance (default 1e-10)")
+    p.add_argument("--tol", type=tolerance, default=_D.tol, help=f"residual tolerance (default {_D.tol:g})")
     p.add_argument("--strategy", choices=STRATEGIES, default=None,
                    help="from the start to an extremal: auto (the default with --guess) tries newton, then "
                         "structure (switching-time shooting on the structure the guess produces), then "
@@ -67,72 +74,50 @@ def add_parser(sub, model: CommandModel | None = None) -> None:
     g.add_argument("--from-transcription", action="store_true",
                    help="solve the Heun transcription (IPOPT), detect the structure and shoot from its "
                         "costate estimates")
-    g.add_argument("--grid", type=grid_size, default=1000, metavar="N",
+    g.add_argument("--grid", type=grid_size, default=_D.grid, metavar="N",
                    help="grid of the transcription (>= 10 cells; default %(default)s)")
-    g.add_argument("--controls", choices=("cell", "nodal"), default="cell",
+    g.add_argument("--controls", choices=("cell", "nodal"), default=_D.controls,
                    help="Heun's controls: one value per cell (default) or at the grid points")
     add_singular_options(p)
     p.set_defaults(run=run)
 
 
-def _start(args: argparse.Namespace, problem, values):
-    """The guess: --guess, else the shipped start when its parameters match, else None."""
-    if args.guess:
-        g = load_guess(args.guess, problem)
-        if g.model and g.model != problem.name:
-            raise InputError(f"guess is for model '{g.model}', not '{problem.name}'")
-        return g
-    name = shipped_guess(problem)
-    if name:
-        g = load_guess(shipped(name), problem)
-        start_values = problem.parameter_values(g.parameters)
-        if all(abs(start_values[k] - values[k]) <= 1e-12 * max(1.0, abs(values[k])) for k in values):
-            return g
-    return None
+def _given(args: argparse.Namespace, problem):
+    """The --guess, checked against the problem (None without --guess)."""
+    if not args.guess:
+        return None
+    g = load_guess(args.guess, problem)
+    if g.model and g.model != problem.name:
+        raise InputError(f"guess is for model '{g.model}', not '{problem.name}'")
+    return g
 
 
 def run(args: argparse.Namespace) -> int:
-    """``pmp-shoot solve``: the exit code (`pmp_shoot.cli.exits`)."""
+    """``pmp-shoot solve``: the exit code (`pmp_shoot.cli.exits`).  The route is decided by the
+    one orchestrator (`pmp_shoot.solver.orchestrate`); this prints and writes what it did."""
     check_outputs(json=args.json, plot=args.plot, jsonl=getattr(args, "jsonl", None))
     problem, values = problem_values(args)
     if getattr(args, "singular", None):
         return run_singular(args)
     if args.from_transcription and args.guess:
         raise InputError("--from-transcription and --guess exclude each other")
-    start = None if args.from_transcription else _start(args, problem, values)
-    if start is None and not args.from_transcription:
-        member = shipped_member(problem, values)
-        if member is not None:        # a shipped regularized member: the bang-singular extremal of these parameters
-            print(f"a regularized member is shipped for these parameters ({member[0]}): its {member[1]}-singular "
-                  f"arcs, eps -> 0 (the explicit form: --singular {member[1]})")
-            args.singular = member[1]
-            return run_singular(args)
+    start = _given(args, problem)
+    options = solve_options(args)
     for path in (args.json, args.plot):
         if path:
             remove_stale(path)      # a failed run never leaves an earlier run's result looking current
-    if start is None:
-        if not args.from_transcription:
-            print(f"no guess for {problem.name} at these parameters: starting from a transcription "
-                  "(--from-transcription)")
-        return run_from_transcription(args, problem, values)
-    params = dict(values)
-    flow = HamiltonianFlow(problem, params)
-    compile_s = flow.warm_up()
-    nodes = args.multiple_shooting or 3
-    fallback = None if args.multiple_shooting else 5
-    t0 = time.perf_counter()
+    flow = HamiltonianFlow(problem, dict(values))
+    out = orchestrate(problem, start, options=options, flow=flow, notify=print, log=progress(args),
+                      stream=sys.stderr)
+    if isinstance(out.solution, SingularSolution):
+        return report_singular(out.solution, args, problem)
+    if out.start == "transcription":
+        return report_transcription(out, args, flow)
+    ext = out.solution
     if args.guess or args.strategy:
-        ext = globalized_solve(problem, start, flow=flow, strategy=args.strategy or "auto", tol=args.tol,
-                               nodes=nodes, fallback_nodes=fallback)
         if ext.converged:
             annotate_branch(ext)
         print(route_line(ext))
-    else:
-        ext = solve_guess(flow, start.costate0, start.tf, arcs=start.arcs, nodes=nodes, fallback_nodes=fallback,
-                          tol=args.tol)
-    ext.solve_seconds = time.perf_counter() - t0
-    if compile_s > 0.5:
-        ext.extra["compile_seconds"] = compile_s
     return report(ext, args, flow)
 
 

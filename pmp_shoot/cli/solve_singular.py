@@ -2,10 +2,9 @@
 homotopy eps -> 0 on THE continuation engine, the limit t_f*, the chattering report.
 
 Not a subcommand of its own: `pmp_shoot.cli.solve` adds the options (`add_options`) and
-calls `run` when ``--singular`` is given.  `from_transcription` is the no-guess route for a
-structure with singular arcs (`pmp_shoot.singular.pipeline.singular_from_transcription` with the
-engine wired in).  The logic lives in `pmp_shoot.singular`; this module reads options, prints and
-writes.
+calls `run` when ``--singular`` is given.  The routes (from a member, from a transcription) are the
+orchestrator's (`pmp_shoot.solver.regularize_member`, `regularize_transcription`), the logic
+`pmp_shoot.singular`'s; this module reads options, prints and writes.
 """
 
 from __future__ import annotations
@@ -14,17 +13,16 @@ import argparse
 import sys
 import time
 from collections.abc import Mapping
-from typing import Any
 
 from ..errors import InputError
 from ..flow import HamiltonianFlow
 from ..io import remove_stale, shipped, shipped_member, write_json
-from ..paths.eps import eps_continuation
-from ..singular.pipeline import SingularSolution, singular_from_transcription, solve_singular
-from ..singular.records import member_parameters, member_shooting, read_member
+from ..singular.pipeline import SingularSolution
+from ..singular.records import read_member
 from ..singular.regularization import control_index
+from ..solver import EPS_MIN, regularize_member, regularize_transcription
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
-from .options import positive_float, problem_values
+from .options import positive_float, problem_values, solve_options
 
 
 def add_options(p: argparse.ArgumentParser) -> None:
@@ -33,8 +31,8 @@ def add_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--singular", metavar="CONTROL", default=None,
                    help="treat CONTROL (e.g. u3) as singular: solve the problem regularized in it "
                         "(+ eps psi(u)) by multiple shooting, continue eps -> 0, extrapolate t_f")
-    g.add_argument("--eps-min", type=positive_float, default=1e-6, metavar="EPS",
-                   help="smallest regularization eps of the homotopy (default 1e-6)")
+    g.add_argument("--eps-min", type=positive_float, default=EPS_MIN, metavar="EPS",
+                   help=f"smallest regularization eps of the homotopy (default {EPS_MIN:g})")
     g.add_argument("--jsonl", metavar="FILE", default=None,
                    help="append every member as a JSON line; an existing file is resumed")
     g.add_argument("--bang-singular", action="store_true",
@@ -84,10 +82,24 @@ def report(sol: SingularSolution, args: argparse.Namespace, problem) -> int:
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
 
 
+def progress(args: argparse.Namespace):
+    """The progress lines of a run (``[   12.3 s] ...`` on stderr), None with --quiet."""
+    if getattr(args, "quiet", False):
+        return None
+    t0 = time.perf_counter()
+
+    def say(s: str) -> None:
+        print(f"[{time.perf_counter() - t0:7.1f} s] {s}", file=sys.stderr, flush=True)
+
+    return say
+
+
 def run(args: argparse.Namespace) -> int:
-    """``pmp-shoot solve --singular CONTROL``."""
+    """``pmp-shoot solve --singular CONTROL``: the regularization route asked for by name (the
+    orchestrator's `pmp_shoot.solver.regularize_member` / `regularize_transcription`)."""
     problem, values = problem_values(args)
     i = control_index(problem, args.singular)
+    options = solve_options(args)
     flow = HamiltonianFlow(problem, values)
     if flow.law_kinds[i] != "bang" or flow.singular_order(i) == 0:
         raise InputError(f"--singular {args.singular}: not a bang control with a singular arc of order <= 4")
@@ -95,47 +107,9 @@ def run(args: argparse.Namespace) -> int:
         if path:
             remove_stale(path)
     member, source = _start(args, problem, values)
-    t0 = time.perf_counter()
-
-    def say(s: str) -> None:
-        if not args.quiet:
-            print(f"[{time.perf_counter() - t0:7.1f} s] {s}", file=sys.stderr, flush=True)
-
+    say = progress(args)
     if member is None:
         print(f"no regularized start for {problem.name} at these parameters: starting from a transcription "
-              f"(N = {max(int(getattr(args, 'grid', 2000) or 2000), 2000)})")
-        return run_transcription(args, problem, values, control=i, log=say)
-    given = member_parameters(member)
-    differ = {k: v for k, v in given.items() if abs(values[problem.canonical(k)] - v) > 1e-12 * max(1.0, abs(v))}
-    if differ:
-        raise InputError("the regularized start is for " + ", ".join(f"{k} = {v:g}" for k, v in differ.items())
-                         + "; other parameters need a start of their own (--guess FILE)")
-    shoot, z = member_shooting(flow, i, member)
-    if args.eps_min >= shoot.eps:
-        raise InputError(f"--eps-min must be < the start's eps = {shoot.eps:g}")
-    sol = solve_singular(flow, i, shoot, z, args.eps_min, continuation=eps_continuation(), jsonl=args.jsonl,
-                         bang_singular=bool(getattr(args, "bang_singular", False)),
-                         reference_tf=problem.data.reference(problem, values), log=say,
-                         start={"source": str(source), "eps": shoot.eps})
-    return report(sol, args, problem)
-
-
-def from_transcription(problem, values: Mapping[str, float] | None = None, control: int | str | None = None,
-                       **options: Any) -> SingularSolution:
-    """`singular_from_transcription` with THE engine: a bang-singular report from no guess
-    (``options``: grid, transcription, eps, eps_min, jsonl, bang_singular, log, ...)."""
-    return singular_from_transcription(problem, values, control, continuation=eps_continuation(), **options)
-
-
-def run_transcription(args: argparse.Namespace, problem, values: Mapping[str, float], *, transcription: Any = None,
-                      control: int | str | None = None, log=None) -> int:
-    """The no-guess route of ``pmp-shoot solve`` for a structure with singular arcs: `from_transcription`
-    with the options of ``args`` (``--grid`` (at least 2000), ``--controls``, ``--eps-min``, ``--jsonl``,
-    ``--bang-singular``), an already solved ``transcription`` if the caller has one, then the report
-    (printed, ``--json``, ``--plot``); the exit code."""
-    grid = max(int(getattr(args, "grid", 2000) or 2000), 2000)
-    sol = from_transcription(problem, values, control, grid=grid, transcription=transcription,
-                             eps_min=getattr(args, "eps_min", None) or 1e-6, jsonl=getattr(args, "jsonl", None),
-                             transcription_options={"controls": getattr(args, "controls", None) or "cell"},
-                             bang_singular=bool(getattr(args, "bang_singular", False)), log=log)
-    return report(sol, args, problem)
+              f"(N = {max(int(options.grid), options.singular_grid)})")
+        return report(regularize_transcription(problem, values, i, options, log=say), args, problem)
+    return report(regularize_member(flow, i, member, source, options, log=say), args, problem)

@@ -15,12 +15,13 @@ from typing import TextIO
 from ..direct.detection import detect_structure
 from ..direct.transcription import DEFAULTS, Transcription
 from ..direct.transcription import solve as transcribe
-from ..direct.warmstart import warm_start
 from ..errors import InputError
 from ..flow import HamiltonianFlow
 from ..io import remove_stale, write_json
 from ..problem.statement import Problem
+from ..singular.pipeline import SingularSolution
 from ..solution.structure import Structure
+from ..solver import Outcome, orchestrate
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     CommandModel,
@@ -30,9 +31,10 @@ from .options import (
     positive_float,
     positive_int,
     problem_values,
+    solve_options,
 )
 from .output import report
-from .solve_singular import run_transcription
+from .solve_singular import report as report_singular
 
 MIN_GRID, MAX_GRID = 10, 1_000_000
 
@@ -171,35 +173,31 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_from_transcription(args: argparse.Namespace, problem: Problem, values: Mapping[str, float]) -> int:
-    """``pmp-shoot solve --from-transcription``: no guess; transcription -> structure -> shooting.
+    """``pmp-shoot solve --from-transcription``: no guess; transcription -> structure -> shooting
+    (and the regularization where the transcription calls for it), by the one orchestrator
+    (`pmp_shoot.solver.orchestrate`, the shipped starts left aside).
 
-    ``args``: the options of ``pmp-shoot solve`` -- ``grid``, ``controls`` (the transcription),
-    ``multiple_shooting`` (segments of event-driven shooting, default 10 then 20), ``tol``,
-    ``json``, ``plot``, ``quiet``; ``problem`` and validated ``values`` as `problem_values` gives
-    them.  Prints the transcription and its structure, then the extremal (`pmp_shoot.cli.output.report`).
-    """
+    ``args``: the options of ``pmp-shoot solve`` (`pmp_shoot.cli.options.solve_options`: ``grid``,
+    ``controls``, ``multiple_shooting``, ``tol``, ...; ``json``, ``plot``, ``quiet``); ``problem``
+    and validated ``values`` as `problem_values` gives them.  Prints what `report_transcription`
+    prints; the exit code."""
     check_outputs(json=getattr(args, "json", None), plot=getattr(args, "plot", None))
     flow = HamiltonianFlow(problem, dict(values))
-    nodes = (args.multiple_shooting,) if getattr(args, "multiple_shooting", None) else (10, 20)
-    ws = warm_start(problem, dict(values), flow=flow, grid=getattr(args, "grid", None) or DEFAULTS["grid"],
-                    controls=getattr(args, "controls", DEFAULTS["controls"]), nodes=nodes,
-                    tol=getattr(args, "tol", 1e-10), verbose=True, stream=sys.stderr)
+    out = orchestrate(problem, None, options=solve_options(args, shipped=False), flow=flow, notify=print,
+                      stream=sys.stderr)
+    if isinstance(out.solution, SingularSolution):
+        return report_singular(out.solution, args, problem)
+    return report_transcription(out, args, flow)
+
+
+def report_transcription(out: Outcome, args: argparse.Namespace, flow: HamiltonianFlow) -> int:
+    """The no-guess transcription route's report: the transcription and its structure, the warm
+    start's routes on one line, then the extremal (`pmp_shoot.cli.output.report`)."""
+    ws = out.warm_start
     tr = ws.transcription
-    st = ws.structure
-    high = [j for j, c in enumerate(st.controls) if c.singular_arcs and flow.singular_order(j) >= 2] if st else []
-    route = high and tr.feasible and problem.control_names[high[0]] != getattr(args, "no_singular", None)
-    if not ws.converged and route:
-        # arcs of order >= 2 chatter at their junctions: the regularized problems, eps -> 0 (a failed
-        # transcription's structure means nothing: its extremal is reported as not converged)
-        name = problem.control_names[high[0]]
-        print(f"the transcription shows {name}-singular arcs of order {flow.singular_order(high[0])}: no finite "
-              f"bang-singular extremal (chattering junctions); solving the regularized problems, eps -> 0 "
-              f"(the explicit form: --singular {name})")
-        return run_transcription(args, problem, values, transcription=tr if tr.grid >= 2000 else None,
-                                 control=high[0])
     if not args.quiet:
         print_transcription(tr, ws.structure)
     print(summary_line(tr, ws.structure))
-    routes = "; ".join(f"{r['method']}: {'converged' if r['converged'] else 'failed'}" for r in ws.routes)
+    routes = "; ".join(f"{r['route']}: {'converged' if r['converged'] else 'failed'}" for r in ws.routes)
     print(f"warm start from the transcription on N = {tr.grid} (t_f = {tr.tf:.8f}): {routes or 'no route'}")
     return report(ws.extremal, args, flow if ws.extremal.arcs else None)

@@ -40,7 +40,7 @@ from ..errors import PmpError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
 from ..problem.derivation import derive
 from ..problem.statement import Problem
-from ..results import Result
+from ..results import Result, route_record
 from ..shooting.arcspec import specs_from_structure
 from ..shooting.bangsingular import BangSingularShooting
 from ..shooting.formulations import MultipleShooting
@@ -158,6 +158,14 @@ def _failed(flow: HamiltonianFlow, tr: Transcription, reason: str) -> Extremal:
                     method="none", problem=flow.problem)
 
 
+def _route(method: str, ext: Extremal | None, seconds: float, reason: str | None = None) -> dict[str, Any]:
+    """A route's record in the one format (`pmp_shoot.results.route_record`); ``method`` repeats
+    the route's name under the key older readers know."""
+    rec = route_record(method, ext, seconds, reason)
+    rec["method"] = method
+    return rec
+
+
 def _record(tr: Transcription, st: Structure | None, routes: list[dict]) -> dict[str, Any]:
     return {"transcription_grid": int(tr.grid), "transcription_tf": float(tr.tf),
             "transcription_cost": float(tr.cost), "transcription_controls": tr.control_scheme,
@@ -189,9 +197,12 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
     if any(len(c.singular_arcs) > len(c.verified_singular_arcs) for c in st.controls if c.feedback_tol is not None):
         st = detect_structure(tr, flow=fl, verified_only=True)
     routes: list[dict] = []
+    record_of: dict[int, dict] = {}     # id(extremal) -> its route's record
 
     def done(ext: Extremal | None, reason: str) -> WarmStart:
         seconds["shooting"] = time.perf_counter() - t1
+        if ext is not None and id(ext) in record_of:
+            record_of[id(ext)]["kept"] = True
         if ext is None:
             ext = _failed(fl, tr, reason)
         ext.extra["warm_start"] = _record(tr, st, routes)
@@ -208,8 +219,7 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
         try:
             ext = fn()
         except (PmpError, ValueError, np.linalg.LinAlgError) as exc:   # a route that cannot be set up
-            routes.append({"method": method, "converged": False, "reason": str(exc),
-                           "seconds": time.perf_counter() - start})
+            routes.append(_route(method, None, time.perf_counter() - start, str(exc)))
             if verbose:
                 out.write(f"{method}: {exc}\n")
             return None
@@ -217,8 +227,8 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
             ext.converged = False
             ext.reason = (f"converged to another extremal: cost {ext.cost:.10g} against the transcription's "
                           f"{tr.cost:.10g}")
-        routes.append({"method": method, "converged": bool(ext.converged), "reason": ext.reason,
-                       "seconds": time.perf_counter() - start})
+        routes.append(_route(method, ext, time.perf_counter() - start))
+        record_of[id(ext)] = routes[-1]
         if verbose:
             out.write(f"{method}: {ext.reason}\n")
             out.flush()

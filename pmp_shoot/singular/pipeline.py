@@ -222,6 +222,7 @@ class SingularSolution(Result):
     bang_singular: dict | None = None
     start: dict = field(default_factory=dict)
     stopped: str = ""
+    routes: list[dict] = field(default_factory=list)   # the routes tried (`pmp_shoot.results.route_record`)
     members: list[dict] = field(default_factory=list, metadata={"json": False})
     extremal: Any = field(default=None, metadata={"json": False})
 
