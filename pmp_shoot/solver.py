@@ -397,12 +397,14 @@ def _of(solution: Any, start: str, routes: list[dict], **kw: Any) -> Outcome:
 def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveOptions | None = None,
                 parameters: Mapping[str, float] | None = None, flow: HamiltonianFlow | None = None,
                 log: Callable[[str], None] | None = None, stream: TextIO | None = None,
-                notify: Callable[[str], None] | None = None) -> Outcome:
+                notify: Callable[[str], None] | None = None, transcription: Transcription | None = None
+                ) -> Outcome:
     """The route decision (module docstring) and its `Outcome`.  ``stream``: where the
     transcription's progress goes (None: nowhere); ``log``: the routes' progress lines;
     ``notify``: called with a one-line notice when no guess is given and the route is not the
     shipped start (the regularization from a shipped member, the transcription, the switch to the
-    regularization), as the route is taken.  From a guess (given or shipped) the kernels are
+    regularization), as the route is taken.  ``transcription``: an already solved one for the
+    no-guess route (then ``grid`` and ``controls`` are its own).  From a guess (given or shipped) the kernels are
     compiled first (``extra["compile_seconds"]`` when that took over 0.5 s), so that the routes'
     ``seconds`` (and the extremal's ``solve_seconds``) are solving time."""
     say = notify or (lambda _: None)
@@ -430,11 +432,11 @@ def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveO
         return _of(sol, f"shipped member {shipped_one.source}", routes, notice=notice)
     from .direct.warmstart import warm_start
 
-    if opts.shipped:
+    if opts.shipped and transcription is None:
         say(f"no guess for {problem.name} at these parameters: starting from a transcription "
             "(--from-transcription)")
-    ws = warm_start(problem, values, flow=fl, grid=opts.grid, controls=opts.controls, nodes=opts.warm_start_nodes,
-                    tol=opts.tol, verbose=stream is not None, stream=stream)
+    ws = warm_start(problem, values, transcription=transcription, flow=fl, grid=opts.grid, controls=opts.controls,
+                    nodes=opts.warm_start_nodes, tol=opts.tol, verbose=stream is not None, stream=stream)
     routes = [dict(r) for r in ws.routes]
     tr = ws.transcription
     high = high_order_singular(fl, ws)

@@ -21,7 +21,8 @@ The routes, in order:
    ``explore``-th cell, or after a cell whose best extremal was not a shooting one) or when no
    route above converged: the Heun transcription (`pmp_shoot.direct.transcription.solve`) and its
    structure (`pmp_shoot.direct.detection.detect_structure`, with the singular-feedback test);
-   then the transcription warm start (`pmp_shoot.direct.warmstart.warm_start`: switching-time,
+   then the transcription warm start (by the orchestrator, `pmp_shoot.solver.orchestrate` on this
+   transcription, its regularization left to the cell: `pmp_shoot.direct.warmstart.warm_start`: switching-time,
    multiple, or for an order-1 singular control arc-structure shooting -- a finite
    bang-singular structure exists) unless the transcription has singular arcs that follow the
    singular feedback of an order >= 2 control (it chatters at its junctions, McDanell and
@@ -62,7 +63,6 @@ import numpy as np
 
 from ..direct.detection import detect_structure
 from ..direct.transcription import solve as transcribe
-from ..direct.warmstart import warm_start
 from ..errors import InputError, PmpError
 from ..flow.flow import HamiltonianFlow
 from ..models import load_problem
@@ -78,7 +78,7 @@ from ..singular.pipeline import choose_eps
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict
 from ..solution.structure import Structure
-from ..solver import SolveOptions
+from ..solver import SolveOptions, orchestrate
 from ..solver import solve as globalized_solve
 from .records import SAME_COST, CellRecord, branch_from_extremal, branch_from_singular, failed_branch, structure_class
 
@@ -353,7 +353,8 @@ def transcription_route(problem: Problem, flow: HamiltonianFlow, key: str, optio
                            "reason": "not started: the cell's time budget is spent", "seconds": 0.0})
             return branches, routes, estimate
         t1 = time.perf_counter()
-        ws = warm_start(problem, values, transcription=tr, flow=flow, tol=options.tol)
+        ws = orchestrate(problem, None, options=SolveOptions(tol=options.tol, shipped=False, regularize=False),
+                         flow=flow, transcription=tr).warm_start
         ext = ws.extremal
         routes.append({"route": "transcription warm start", "converged": bool(ws.converged), "reason": ws.reason,
                        "methods": [r.get("route") for r in ws.routes], "seconds": time.perf_counter() - t1})

@@ -32,7 +32,7 @@ def add_options(p: argparse.ArgumentParser) -> None:
                    help="treat CONTROL (e.g. u3) as singular: solve the problem regularized in it "
                         "(+ eps psi(u)) by multiple shooting, continue eps -> 0, extrapolate t_f")
     g.add_argument("--eps-min", type=positive_float, default=EPS_MIN, metavar="EPS",
-                   help=f"smallest regularization eps of the homotopy (default {EPS_MIN:g})")
+                   help=f"smallest regularization eps of the homotopy (default {EPS_MIN:g})".replace("e-0", "e-"))
     g.add_argument("--jsonl", metavar="FILE", default=None,
                    help="append every member as a JSON line; an existing file is resumed")
     g.add_argument("--bang-singular", action="store_true",
