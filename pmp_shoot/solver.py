@@ -68,17 +68,13 @@ from .shooting.assembly import ArcMode
 from .shooting.formulations import Segment, segment_count
 from .shooting.newton import RESIDUAL_TOL, NewtonOptions
 from .shooting.solve import refine_structure, shoot, solve_guess
-from .singular.pipeline import SingularSolution
+from .singular.pipeline import EPS_MIN, SINGULAR_GRID, SingularSolution
 from .solution.extremal import Extremal
 from .solution.guess import Guess, load_guess
 from .solution.measure import measure
 
 ROUTES = ("newton", "structure", "transcription", "multistart")
 STRATEGIES = ("auto", *ROUTES)
-#: the smallest eps of the regularization homotopy (``pmp-shoot solve --eps-min``)
-EPS_MIN = 1e-6
-#: the transcription grid the regularization from a transcription needs at least
-SINGULAR_GRID = 2000
 
 
 @dataclass(frozen=True)

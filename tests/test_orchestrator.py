@@ -46,6 +46,10 @@ def test_the_layers_below_take_their_defaults_from_the_same_constants():
     for fn in (warm_start, warm_start_from_guess):
         assert tuple(inspect.signature(fn).parameters["nodes"].default) == d.warm_start_nodes, fn.__name__
     assert inspect.signature(warm_start_from_guess).parameters["coarse"].default == d.coarse_grid
+    from pmp_shoot.singular.pipeline import singular_from_transcription
+
+    sig = inspect.signature(singular_from_transcription).parameters
+    assert (sig["eps_min"].default, sig["grid"].default) == (d.eps_min, d.singular_grid)
     solve = next(a for a in build_parser()._actions if a.dest == "command").choices["solve"]
     got = {a.dest: a.default for a in solve._actions}
     assert (got["tol"], got["grid"], got["controls"], got["eps_min"]) == (d.tol, d.grid, d.controls, d.eps_min)

@@ -58,6 +58,10 @@ from .regularization import (
 #: ``continuation(family, z0, start, target, spec)``: THE engine's follow with the eps options
 Continuation = Callable[[RegularizedFamily, np.ndarray, float, float, Mapping[str, Any] | None], Any]
 Log = Callable[[str], None]
+#: the smallest eps of the regularization homotopy by default (``pmp-shoot solve --eps-min``)
+EPS_MIN = 1e-6
+#: the transcription grid the regularization from a transcription uses (at least) by default
+SINGULAR_GRID = 2000
 
 
 @dataclass
@@ -314,8 +318,8 @@ def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: Regularized
 
 
 def singular_from_transcription(problem, values: Mapping[str, float] | None = None, control: int | str | None = None,
-                                *, continuation: Continuation, grid: int = 2000, transcription: Any = None,
-                                eps: float | None = None, eps_min: float = 1e-6, jsonl: str | Path | None = None,
+                                *, continuation: Continuation, grid: int = SINGULAR_GRID, transcription: Any = None,
+                                eps: float | None = None, eps_min: float = EPS_MIN, jsonl: str | Path | None = None,
                                 bang_singular: bool = True, transcription_options: Mapping[str, Any] | None = None,
                                 log: Log | None = None, **options: Any) -> SingularSolution:
     """A bang-singular extremal from no guess: the Heun transcription (`pmp_shoot.direct`, or the
