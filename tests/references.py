@@ -753,16 +753,43 @@ def ball_thrust(lr, lv0, gamma: float):
     def rhs(t, y):
         lx, ly = lv0[0] - lr[0] * t, lv0[1] - lr[1] * t
         n = math.hypot(lx, ly)
+        if n == 0.0:        # lambda_v = 0 (only ever at an iterate's split point): any u maximizes H
+            return [y[2], y[3], 0.0, 0.0]
         return [y[2], y[3], gamma * lx / n, gamma * ly / n]
     return rhs
 
 
+class _Pieces:
+    """Two solve_ivp solutions end to end, seen as one (``y[:, -1]``, ``sol(t)``)."""
+
+    def __init__(self, first, second, t_split):
+        self.first, self.second, self.t_split = first, second, t_split
+        self.y = second.y
+
+    def sol(self, t):
+        t = np.asarray(t, float)
+        return np.where(t <= self.t_split, self.first.sol(t), self.second.sol(t))
+
+
 def _ball_arc(lr, lv0, gamma, ta, tb, y0):
-    sol = solve_ivp(ball_thrust(lr, lv0, gamma), (ta, tb), np.asarray(y0, float), method="DOP853", rtol=RTOL,
-                    atol=ATOL, dense_output=True)
-    if not sol.success:
-        raise RuntimeError(sol.message)
-    return sol
+    """The thrust arc on [ta, tb] by solve_ivp DOP853.  lambda_v(t) = lv0 - lr t is closest to 0
+    at t* = lv0.lr / lr.lr, where the direction u = gamma lambda_v/||lambda_v|| turns fastest (and
+    jumps if lambda_v passes through 0, which an iterate of the shooting may do): the arc is
+    integrated in two pieces split at t* when t* lies inside, so the integrator never steps across it."""
+    lr, lv0, y0 = np.asarray(lr, float), np.asarray(lv0, float), np.asarray(y0, float)
+
+    def piece(a, b, y):
+        sol = solve_ivp(ball_thrust(lr, lv0, gamma), (a, b), y, method="DOP853", rtol=RTOL, atol=ATOL,
+                        dense_output=True)
+        if not sol.success:
+            raise RuntimeError(sol.message)
+        return sol
+
+    ts = float(lv0 @ lr / (lr @ lr)) if lr @ lr > 0 else ta
+    if not ta < ts < tb:
+        return piece(ta, tb, y0)
+    first = piece(ta, ts, y0)
+    return _Pieces(first, piece(ts, tb, first.y[:, -1]), ts)
 
 
 def _least_squares(S, guess, lower, upper):

@@ -21,7 +21,8 @@ The routes, in order:
    ``explore``-th cell, or after a cell whose best extremal was not a shooting one) or when no
    route above converged: the Heun transcription (`pmp_shoot.direct.transcription.solve`) and its
    structure (`pmp_shoot.direct.detection.detect_structure`, with the singular-feedback test);
-   then the transcription warm start (`pmp_shoot.direct.warmstart.warm_start`: switching-time,
+   then the transcription warm start (by the orchestrator, `pmp_shoot.solver.orchestrate` on this
+   transcription, its regularization left to the cell: `pmp_shoot.direct.warmstart.warm_start`: switching-time,
    multiple, or for an order-1 singular control arc-structure shooting -- a finite
    bang-singular structure exists) unless the transcription has singular arcs that follow the
    singular feedback of an order >= 2 control (it chatters at its junctions, McDanell and
@@ -62,13 +63,14 @@ import numpy as np
 
 from ..direct.detection import detect_structure
 from ..direct.transcription import solve as transcribe
-from ..direct.warmstart import warm_start
 from ..errors import InputError, PmpError
 from ..flow.flow import HamiltonianFlow
 from ..models import load_problem
 from ..paths.engine import STATUS_ACCUMULATION, STATUS_COMPLETED, PathOptions, follow
 from ..paths.family import ProblemFamily
 from ..problem.statement import Problem
+from ..results import route_record
+from ..shooting.newton import RESIDUAL_TOL
 from ..shooting.solve import solve_guess
 from ..singular import singular_from_transcription
 from ..singular.eps_path import Continuation, eps_continuation
@@ -76,6 +78,7 @@ from ..singular.pipeline import choose_eps
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict
 from ..solution.structure import Structure
+from ..solver import SolveOptions, orchestrate
 from ..solver import solve as globalized_solve
 from .records import SAME_COST, CellRecord, branch_from_extremal, branch_from_singular, failed_branch, structure_class
 
@@ -85,7 +88,7 @@ class CellOptions:
     """How a cell is computed (every option is part of the atlas's fingerprint)."""
 
     nodes: int = 5                       # segments of event-driven multiple shooting on the paths
-    tol: float = 1e-10                   # the shooting residual tolerance
+    tol: float = RESIDUAL_TOL            # the shooting residual tolerance
     steps: int = 10                      # continuation steps per grid step (its largest step)
     max_points: int = 200                # points of one continuation from cell to cell
     branches: int = 2                    # branches continued from cell to cell (the best ones)
@@ -262,14 +265,12 @@ def solve_start(problem: Problem, flow: HamiltonianFlow, start: Mapping[str, Any
     for strategy in ("newton", "structure"):
         t0 = time.perf_counter()
         try:
-            ext = globalized_solve(problem, guess, parameters=dict(flow.values), flow=flow, strategy=strategy,
-                                   tol=options.tol)
+            ext = globalized_solve(problem, guess, options=SolveOptions(strategy=strategy, tol=options.tol), flow=flow)
         except PmpError as exc:
-            routes.append({"route": f"solve ({strategy})", "converged": False, "reason": str(exc),
-                           "seconds": time.perf_counter() - t0})
+            routes.append(route_record(f"solve ({strategy})", None, time.perf_counter() - t0, str(exc)))
             continue
-        routes.append({"route": f"solve ({strategy})", "converged": bool(ext.converged), "reason": ext.reason,
-                       "tf": ext.tf, "seconds": time.perf_counter() - t0})
+        routes.append(route_record(f"solve ({strategy})", ext, time.perf_counter() - t0))
+        routes[-1]["kept"] = bool(ext.converged)
         if ext.converged:
             branches.append(shooting_branch(problem, flow, ext, route=f"solve ({strategy})", branch_id=f"{key}/start",
                                             origin=ref, options=options))
@@ -352,10 +353,11 @@ def transcription_route(problem: Problem, flow: HamiltonianFlow, key: str, optio
                            "reason": "not started: the cell's time budget is spent", "seconds": 0.0})
             return branches, routes, estimate
         t1 = time.perf_counter()
-        ws = warm_start(problem, values, transcription=tr, flow=flow, tol=options.tol)
+        ws = orchestrate(problem, None, options=SolveOptions(tol=options.tol, shipped=False, regularize=False),
+                         flow=flow, transcription=tr).warm_start
         ext = ws.extremal
         routes.append({"route": "transcription warm start", "converged": bool(ws.converged), "reason": ws.reason,
-                       "methods": [r.get("method") for r in ws.routes], "seconds": time.perf_counter() - t1})
+                       "methods": [r.get("route") for r in ws.routes], "seconds": time.perf_counter() - t1})
         if ext is not None:
             branches.append(shooting_branch(problem, flow, ext, route="transcription warm start", options=options,
                                             branch_id=f"{key}/transcription", origin=ref))

@@ -40,11 +40,11 @@ from ..errors import PmpError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
 from ..problem.derivation import derive
 from ..problem.statement import Problem
-from ..results import Result
+from ..results import Result, route_record
 from ..shooting.arcspec import specs_from_structure
 from ..shooting.bangsingular import BangSingularShooting
 from ..shooting.formulations import MultipleShooting
-from ..shooting.newton import NewtonOptions
+from ..shooting.newton import RESIDUAL_TOL, NewtonOptions
 from ..shooting.solve import SHOOTING, refine_structure, shoot, solve_formulation
 from ..solution.extremal import Extremal
 from ..solution.structure import Structure
@@ -52,6 +52,9 @@ from .data import InitialGuess, Transcription
 from .detection import detect_structure
 from .transcription import DEFAULTS
 from .transcription import solve as transcribe
+
+#: the segment counts of event-driven multiple shooting from a transcription, tried in turn
+WARM_START_NODES = (10, 20)
 
 
 @dataclass(kw_only=True)
@@ -89,7 +92,8 @@ def shoot_multiple(flow: HamiltonianFlow, tr: Transcription, nodes: int = 10, op
     return ext
 
 
-def shoot_switching_times(flow: HamiltonianFlow, tr: Transcription, st: Structure, tol: float = 1e-10) -> Extremal:
+def shoot_switching_times(flow: HamiltonianFlow, tr: Transcription, st: Structure, tol: float = RESIDUAL_TOL
+                          ) -> Extremal:
     """Switching-time shooting of the bang-bang structure ``st`` from the transcription's lambda(0)
     and t_f (`pmp_shoot.shooting.solve.refine_structure`); if it converges, event-driven multiple
     shooting (3, then 5 segments) from its result, which lets the maximum condition change the
@@ -154,6 +158,14 @@ def _failed(flow: HamiltonianFlow, tr: Transcription, reason: str) -> Extremal:
                     method="none", problem=flow.problem)
 
 
+def _route(method: str, ext: Extremal | None, seconds: float, reason: str | None = None) -> dict[str, Any]:
+    """A route's record in the one format (`pmp_shoot.results.route_record`); ``method`` repeats
+    the route's name under the key older readers know."""
+    rec = route_record(method, ext, seconds, reason)
+    rec["method"] = method
+    return rec
+
+
 def _record(tr: Transcription, st: Structure | None, routes: list[dict]) -> dict[str, Any]:
     return {"transcription_grid": int(tr.grid), "transcription_tf": float(tr.tf),
             "transcription_cost": float(tr.cost), "transcription_controls": tr.control_scheme,
@@ -165,7 +177,7 @@ def _record(tr: Transcription, st: Structure | None, routes: list[dict]) -> dict
 
 def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
                transcription: Transcription | None = None, flow: HamiltonianFlow | None = None,
-               nodes: Sequence[int] = (10, 20), tol: float = 1e-10, verbose: bool = False,
+               nodes: Sequence[int] = WARM_START_NODES, tol: float = RESIDUAL_TOL, verbose: bool = False,
                stream: TextIO | None = None, **options: Any) -> WarmStart:
     """transcription -> structure -> shooting (module docstring); a `WarmStart` (converged when
     its extremal is).  ``options`` go to `pmp_shoot.direct.transcription.solve` (grid, grids,
@@ -185,9 +197,12 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
     if any(len(c.singular_arcs) > len(c.verified_singular_arcs) for c in st.controls if c.feedback_tol is not None):
         st = detect_structure(tr, flow=fl, verified_only=True)
     routes: list[dict] = []
+    record_of: dict[int, dict] = {}     # id(extremal) -> its route's record
 
     def done(ext: Extremal | None, reason: str) -> WarmStart:
         seconds["shooting"] = time.perf_counter() - t1
+        if ext is not None and id(ext) in record_of:
+            record_of[id(ext)]["kept"] = True
         if ext is None:
             ext = _failed(fl, tr, reason)
         ext.extra["warm_start"] = _record(tr, st, routes)
@@ -204,8 +219,7 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
         try:
             ext = fn()
         except (PmpError, ValueError, np.linalg.LinAlgError) as exc:   # a route that cannot be set up
-            routes.append({"method": method, "converged": False, "reason": str(exc),
-                           "seconds": time.perf_counter() - start})
+            routes.append(_route(method, None, time.perf_counter() - start, str(exc)))
             if verbose:
                 out.write(f"{method}: {exc}\n")
             return None
@@ -213,8 +227,8 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
             ext.converged = False
             ext.reason = (f"converged to another extremal: cost {ext.cost:.10g} against the transcription's "
                           f"{tr.cost:.10g}")
-        routes.append({"method": method, "converged": bool(ext.converged), "reason": ext.reason,
-                       "seconds": time.perf_counter() - start})
+        routes.append(_route(method, ext, time.perf_counter() - start))
+        record_of[id(ext)] = routes[-1]
         if verbose:
             out.write(f"{method}: {ext.reason}\n")
             out.flush()
@@ -280,7 +294,8 @@ COARSE_GRID = 200
 
 
 def warm_start_from_guess(flow: HamiltonianFlow, guess: Any, *, grid: int = 1000, coarse: int | None = COARSE_GRID,
-                          tol: float = 1e-10, controls: str = DEFAULTS["controls"], nodes: Sequence[int] = (10, 20),
+                          tol: float = RESIDUAL_TOL, controls: str = DEFAULTS["controls"],
+                          nodes: Sequence[int] = WARM_START_NODES,
                           **options: Any) -> Extremal:
     """The transcription route of a globalized solve: the Heun NLP from the guess's own trajectory
     (`guess_transcription_start`; ``guess`` has ``costate0``, ``tf`` and optionally ``state0``),
