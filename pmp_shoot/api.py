@@ -29,6 +29,7 @@ from .errors import InputError
 from .flow.flow import HamiltonianFlow
 from .paths import PathOptions, PathResult, ProblemFamily, follow
 from .paths.store import RunStore, run_path
+from .problem.constraints import require_no_path_constraints
 from .problem.statement import Problem
 from .singular.pipeline import SingularSolution
 from .solution.extremal import Extremal
@@ -60,6 +61,7 @@ def solve(problem: Problem, guess: Any = None, *, options: SolveOptions | None =
 
 def transcribe(problem: Problem, parameters: Mapping[str, float] | None = None, **options: Any) -> Transcription:
     """The Heun transcription of ``problem`` solved by IPOPT (mesh refinement coarse to fine)."""
+    require_no_path_constraints(problem, "transcribe")
     return _transcribe(problem, problem.parameter_values(parameters), **options)
 
 
@@ -70,6 +72,7 @@ def verify(extremal: Extremal, problem: Problem | None = None, **options: Any) -
     pr = problem or extremal.problem
     if pr is None:
         raise InputError("verify: the extremal does not carry its problem; pass problem=...")
+    require_no_path_constraints(pr, "verify")
     return _verify(HamiltonianFlow(pr, extremal.parameters), extremal, **options)
 
 
@@ -78,6 +81,7 @@ def continuation(problem: Problem, parameter: str, extremal: Extremal, target: f
                  nodes: int = 5) -> PathResult:
     """Follow ``extremal`` (a converged Extremal of ``problem``) in ``parameter`` up to ``target``
     by the continuation engine; with ``out`` every point is written to a resumable run store."""
+    require_no_path_constraints(problem, "continuation")
     name = problem.canonical(parameter)
     start = float(extremal.parameters[name])
     family = ProblemFamily(problem, name, extremal.parameters, nodes=nodes)

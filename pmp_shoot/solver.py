@@ -56,6 +56,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .analysis.branches import identify
+from .analysis.constraints import path_constraint_report, violation_reason
 from .direct.data import Transcription
 from .direct.transcription import CONTROL_SCHEMES, DEFAULTS
 from .direct.warmstart import COARSE_GRID, WARM_START_NODES, WarmStart
@@ -393,6 +394,38 @@ def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveO
                 log: Callable[[str], None] | None = None, stream: TextIO | None = None,
                 notify: Callable[[str], None] | None = None, transcription: Transcription | None = None
                 ) -> Outcome:
+    """The route decision (`_route`) and its `Outcome`, with the problem's path constraints
+    checked along a converged result (`check_path_constraints`)."""
+    out = _route(problem, start, options=options, parameters=parameters, flow=flow, log=log, stream=stream,
+                 notify=notify, transcription=transcription)
+    if problem.path_constraints:
+        check_path_constraints(problem, out)
+    return out
+
+
+def check_path_constraints(problem: Problem, out: Outcome) -> None:
+    """A converged solution of a problem with path constraints stays converged only if it
+    satisfies them (then it is an extremal of the constrained problem with mu = 0:
+    `pmp_shoot.analysis.constraints`); otherwise it is reported not converged, with the violation
+    as its reason.  The report goes to ``extra["path_constraints"]``."""
+    sol = out.solution
+    if not out.converged:
+        return
+    if not hasattr(sol, "state"):
+        sol.converged, sol.reason = False, ("the path constraints are not checked on a regularized (bang-singular) "
+                                            "solution yet")
+    else:
+        report = path_constraint_report(problem, sol)
+        sol.extra["path_constraints"] = report
+        if not report["satisfied"]:
+            sol.converged, sol.reason = False, violation_reason(report)
+    out.converged, out.reason = bool(sol.converged), sol.reason
+
+
+def _route(problem: Problem, start: Guess | None = None, *, options: SolveOptions | None = None,
+           parameters: Mapping[str, float] | None = None, flow: HamiltonianFlow | None = None,
+           log: Callable[[str], None] | None = None, stream: TextIO | None = None,
+           notify: Callable[[str], None] | None = None, transcription: Transcription | None = None) -> Outcome:
     """The route decision (module docstring) and its `Outcome`.  ``stream``: where the
     transcription's progress goes (None: nowhere); ``log``: the routes' progress lines;
     ``notify``: called with a one-line notice when no guess is given and the route is not the

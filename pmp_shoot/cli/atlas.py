@@ -46,6 +46,7 @@ from ..atlas.grid import MAX_CELLS
 from ..errors import InputError, PmpError
 from ..io import read_json_object, shipped, shipped_guess
 from ..problem import Problem
+from ..problem.constraints import require_no_path_constraints
 from ..shooting.newton import RESIDUAL_TOL
 from ..solution.guess import guess_from_dict
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
@@ -225,6 +226,7 @@ def _atlas(args: argparse.Namespace) -> tuple[Problem, Atlas]:
     check_outputs(out_dir=args.out)
     check_grid_sizes(args.grid)
     problem, values = problem_values(args)
+    require_no_path_constraints(problem, "pmp-shoot atlas")
     grid = Grid.parse(args.grid, args.split)
     names = [problem.canonical(a.name) for a in grid.axes]
     fixed = {}

@@ -36,6 +36,7 @@ from ..io import shipped, shipped_guess, shipped_member, write_json
 from ..paths.engine import PathOptions, follow
 from ..paths.family import ProblemFamily
 from ..paths.store import RunStore
+from ..problem.constraints import require_no_path_constraints
 from ..shooting.newton import RESIDUAL_TOL
 from ..shooting.solve import solve_guess
 from ..singular.eps_path import eps_continuation
@@ -150,6 +151,7 @@ def _setup(args: argparse.Namespace):
     if args.start == args.target:
         raise InputError("--from and --to are equal: nothing to continue")
     problem, values = problem_values(args, attr="set")
+    require_no_path_constraints(problem, "pmp-shoot continue")
     name = problem.canonical(args.param)
     fixed = given_parameters(args, problem, attr="set")
     if name in fixed:

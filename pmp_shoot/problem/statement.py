@@ -6,6 +6,7 @@ A `Problem` states, once and symbolically (sympy),
     subject to x' = f(x, u),   u_j in [lower_j, upper_j] (each side may be absent),
                x_i(0) = x0_i or free,   x_i(t_f) = xf_i or free,   psi(x(t_f)) = 0,
                t_f fixed or free,
+               g(x[, t]) <= 0 (state constraints),  c(x, u[, t]) <= 0 (mixed constraints),
 
 with named parameters, their default values and the conditions they must satisfy.  Minimum time
 is L = 1 with t_f free.  The controls may also form a Euclidean ball (`Ball`), and L may hold
@@ -35,6 +36,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ProblemError
+from .constraints import PathConstraint, constraint_symbols, parse_constraints, violated_at_fixed_ends
 from .laws import is_law_class, registered_law
 from .modeldata import ModelData
 
@@ -163,6 +165,9 @@ class Problem:
         conditions: relations the parameters must satisfy (``b > 0``), each optionally paired
             with a one-line message: ``(sp.Ne(m1, m3), "m1 = m3 makes the drift degenerate")``.
         aliases: extra names for parameters (``{"inertia": "I"}``), for options and JSON.
+        state_constraints, mixed_constraints: path constraints g(x[, t]) <= 0 and c(x, u[, t]) <= 0
+            as relations (``x1 <= l``) or (relation, message) pairs (`pmp_shoot.problem.constraints`:
+            their order is derived, ill-posed ones are refused).
         description, reference: one line each, for reports.
         data: what the model declares besides its mathematics (`ModelData`: shipped starts, known
             extremals, command-line flags for parameters, ...).
@@ -173,7 +178,8 @@ class Problem:
                  final: Sequence[Any] | Mapping, lagrange: Any = 0, mayer: Any = 0,
                  terminal_manifold: Sequence[Any] = (), parameters: Mapping[Any, float] | None = None,
                  conditions: Iterable[Any] = (), aliases: Mapping[str, str] | None = None,
-                 description: str = "", reference: str = "", data: ModelData | None = None) -> None:
+                 description: str = "", reference: str = "", data: ModelData | None = None,
+                 state_constraints: Iterable[Any] = (), mixed_constraints: Iterable[Any] = ()) -> None:
         if not isinstance(name, str) or not name.isidentifier():
             raise ProblemError(f"problem name must be an identifier, got {name!r}")
         self.name = name
@@ -228,8 +234,12 @@ class Problem:
         # boundary values
         self.initial, self.initial_guess = self._boundary(initial, "initial")
         self.final, self.final_guess = self._boundary(final, "final")
-        self.time_dependent = self._add_clock()
+        items = (tuple(state_constraints), tuple(mixed_constraints))
+        self.time_dependent = self._add_clock(constraint_symbols(items[0] + items[1]))
         self._check_symbols()
+        self.path_constraints: tuple[PathConstraint, ...] = parse_constraints(
+            *items, name=name, states=self.states, dynamics=self.dynamics,
+            controls=[c.symbol for c in self.controls], allowed=set(self.parameters) | {TIME})
         if data is not None and not isinstance(data, ModelData):
             raise ProblemError(f"{name}: data must be a pmp_shoot.ModelData, got {type(data).__name__}")
         self.data = data if data is not None else ModelData()
@@ -266,13 +276,13 @@ class Problem:
                 guesses.append(None)
         return tuple(exprs), tuple(guesses)
 
-    def _add_clock(self) -> bool:
-        """With ``t`` in the dynamics or the costs: the clock as the last state (t' = 1,
-        t(0) = 0, t(t_f) free).  True if added."""
+    def _add_clock(self, also: set[sp.Symbol]) -> bool:
+        """With ``t`` in the dynamics, the costs or the path constraints (``also``): the clock as the
+        last state (t' = 1, t(0) = 0, t(t_f) free).  True if added."""
         if TIME in self.states:
             raise ProblemError(f"{self.name}: the name t is the time (pmp_shoot.t); do not declare it as a state")
         used = set().union(*(e.free_symbols for e in (*self.dynamics, self.lagrange, self.mayer,
-                                                       *self.terminal_manifold)))
+                                                       *self.terminal_manifold))) | also
         if TIME not in used:
             return False
         if any(c.symbol == TIME for c in self.controls) or TIME in self.parameters:
@@ -346,6 +356,16 @@ class Problem:
         return tuple(str(s) for s in self.parameters)
 
     @property
+    def state_constraints(self) -> tuple[PathConstraint, ...]:
+        """The state constraints g(x[, t]) <= 0, with their derived orders."""
+        return tuple(c for c in self.path_constraints if c.kind == "state")
+
+    @property
+    def mixed_constraints(self) -> tuple[PathConstraint, ...]:
+        """The mixed constraints c(x, u[, t]) <= 0."""
+        return tuple(c for c in self.path_constraints if c.kind == "mixed")
+
+    @property
     def minimum_time(self) -> bool:
         """L = 1, g = 0, t_f free: the cost is t_f."""
         return bool(self.tf_free and self.lagrange == 1 and self.mayer == 0)
@@ -368,7 +388,8 @@ class Problem:
                      [sp.srepr(s) for s in self.parameters], sorted(self.defaults.items()),
                      self.tf_free, sp.srepr(self.final_time),
                      [sp.srepr(e) for e in self.initial], [sp.srepr(e) for e in self.final],
-                     [(sp.srepr(r), m) for r, m in self.conditions]))
+                     [(sp.srepr(r), m) for r, m in self.conditions],
+                     [(c.kind, sp.srepr(c.expr)) for c in self.path_constraints]))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def __repr__(self) -> str:
@@ -437,6 +458,12 @@ class Problem:
         for j, c in enumerate(self.controls):
             if not lo[j] < hi[j]:
                 raise ProblemError(f"bounds of {c.name} must satisfy lower < upper, got [{lo[j]:g}, {hi[j]:g}]")
+        if self.path_constraints:
+            tf = None if self.final_time is None else float(self.final_time.subs(subs))
+            why = violated_at_fixed_ends(self.path_constraints, self.states,
+                                         {"initial": self.initial, "final": self.final}, subs, TIME, tf)
+            if why:
+                raise ProblemError(f"{self.name}: {why}")
 
     @cached_property
     def _conditions_fn(self) -> Callable[..., list] | None:

@@ -83,6 +83,8 @@ class Status(enum.IntEnum):
     LEGENDRE_FAILED = 6
     #: the direct transcription that was to give the start failed (IPOPT)
     TRANSCRIPTION_FAILED = 7
+    #: the extremal found without the path constraints violates one of them
+    CONSTRAINT_VIOLATED = 8
 
 
 def status_of(converged: bool, reason: str) -> Status:
@@ -92,6 +94,7 @@ def status_of(converged: bool, reason: str) -> Status:
     integrated" or another failure of the flow -> INTEGRATION_FAILED; "converged to another
     extremal" -> OTHER_EXTREMAL; "the Legendre condition fails" -> LEGENDRE_FAILED; "transcription
     failed" or "IPOPT" -> TRANSCRIPTION_FAILED; "least-squares floor" -> LEAST_SQUARES_FLOOR;
+    "the extremal without path constraints violates" -> CONSTRAINT_VIOLATED;
     any other unconverged reason -> NOT_CONVERGED."""
     if converged:
         return Status.CONVERGED
@@ -111,6 +114,8 @@ def status_of(converged: bool, reason: str) -> Status:
         return Status.TRANSCRIPTION_FAILED
     if low.startswith("least-squares floor"):
         return Status.LEAST_SQUARES_FLOOR
+    if low.startswith("the extremal without path constraints violates"):
+        return Status.CONSTRAINT_VIOLATED
     return Status.NOT_CONVERGED
 
 

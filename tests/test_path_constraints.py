@@ -1,0 +1,156 @@
+"""State and mixed path constraints: stated, their order derived, refused where ill-posed, and
+checked along the extremal `solve` finds (no boundary arcs are shot yet: a violated constraint is a
+reported result, never a "converged").
+
+The reference is Bryson and Ho's constrained double integrator (Applied Optimal Control, 1975,
+section 3.11): min 1/2 int_0^1 u^2, x1' = x2, x2' = u, x(0) = (0, 1), x(1) = (0, -1), x1 <= l.
+Without the constraint the solution is u = -2, x1 = t - t^2, x2 = 1 - 2t, cost 2, lambda = (0, -2)
+(u = lambda2 maximizes H = lambda . f - u^2/2) -- from the equations, not from pmp_shoot: it is the constrained
+solution when l >= 1/4 (max x1 = 1/4 at t = 1/2), and violates x1 <= l on
+((1 - sqrt(1 - 4l))/2, (1 + sqrt(1 - 4l))/2) when l < 1/4.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import pmp_shoot
+from pmp_shoot import Control, Problem, Status, free, t
+from pmp_shoot.analysis.constraints import VIOLATION_TOL
+from pmp_shoot.errors import InputError, ProblemError
+
+x1, x2, u, l, m = sp.symbols("x1 x2 u l m", real=True)
+
+
+def bryson(**kw) -> Problem:
+    args = dict(name="bryson_constrained_test", states=[x1, x2], controls=[u], dynamics=[x2, u],
+                lagrange=u ** 2 / 2, final_time=1, initial=[0, 1], final=[0, -1], parameters={l: 0.1, m: 10.0},
+                state_constraints=[(x1 <= l, "the wall")], mixed_constraints=[u + x2 >= -m])
+    args.update(kw)
+    return Problem(**args)
+
+
+def test_orders_and_boundary_controls_are_derived():
+    p = bryson()
+    (g,), (c,) = p.state_constraints, p.mixed_constraints
+    assert (g.kind, g.order, c.kind, c.order) == ("state", 2, "mixed", 0)
+    assert [sp.simplify(d - e) for d, e in zip(g.derivatives, (x1 - l, x2, u))] == [0, 0, 0]
+    assert g.control_gradient == (1,) and c.control_gradient == (-1,)
+    assert "order 2" in g.describe() and "the wall" in g.describe()
+    v = Problem(name="velocity_test", states=[x1, x2], controls=[Control(u, -1, 1)], dynamics=[x2, u], lagrange=1,
+                final_time=free, initial=[0, 0], final=[2, 0], state_constraints=[x2 <= 0.5])
+    assert v.state_constraints[0].order == 1
+    # explicit time: the clock joins the states and the order counts its derivative
+    tp = bryson(name="bryson_time_test", state_constraints=[x1 <= l + t / 10], mixed_constraints=[])
+    assert tp.time_dependent and tp.state_constraints[0].order == 2
+    assert sp.simplify(tp.state_constraints[0].derivatives[1] - (x2 - sp.Rational(1, 10))) == 0
+
+
+def test_constraints_change_the_fingerprint():
+    assert bryson().fingerprint() != bryson(state_constraints=[]).fingerprint()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"state_constraints": [x1 + u <= 1]}, "involves a control: state it in mixed_constraints"),
+    ({"mixed_constraints": [x1 <= 1]}, "involves no control: state it in state_constraints"),
+    ({"state_constraints": [sp.Eq(x1, 1)]}, "state an inequality"),
+    ({"state_constraints": ["y <= 1"]}, "uses y, which is not a state, control, parameter or t"),
+    ({"state_constraints": [(x1 <= 1, 3)]}, "is a relation or (relation, message)"),
+    ({"mixed_constraints": [x1 * u - x1 * u + x2 <= 0]}, "involves no control"),
+    ({"mixed_constraints": [sp.sin(u) ** 2 + sp.cos(u) ** 2 + x2 <= 2]}, "is not regular"),
+    ({"states": [x1, x2], "dynamics": [u, 0], "state_constraints": [x2 <= 2]}, "its order cannot be derived"),
+])
+def test_ill_posed_constraints_are_refused_in_one_line(change, message):
+    with pytest.raises(ProblemError) as exc:
+        bryson(**change)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_a_constraint_violated_at_a_fixed_end_point_is_refused():
+    p = bryson(state_constraints=[x2 <= l])          # x2(0) = 1 > l
+    with pytest.raises(ProblemError, match="violated at the fixed initial point"):
+        p.parameter_values()
+    assert p.parameter_values({"l": 1.0})["l"] == 1.0   # satisfied there at l = 1
+    q = bryson(state_constraints=[x2 >= -l])         # x2(1) = -1 < -l
+    with pytest.raises(ProblemError, match="violated at the fixed final point"):
+        q.parameter_values()
+
+
+def _unconstrained(tt):
+    """The solution without path constraints, from the equations: u = -2."""
+    return tt - tt ** 2, 1 - 2 * tt
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return bryson()
+
+
+def test_an_inactive_constraint_leaves_the_extremal_converged(problem):
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.3})
+    assert ext.converged, ext.reason
+    assert abs(ext.cost - 2.0) < 1e-8 and np.max(np.abs(np.array(ext.costate0) - [0.0, -2.0])) < 1e-8
+    rep = ext.extra["path_constraints"]
+    assert rep["satisfied"] and rep["inactive"]
+    wall, mixed = rep["constraints"]
+    assert abs(wall["max"] - (0.25 - 0.3)) < 1e-8 and abs(wall["t_max"] - 0.5) < 1e-3
+    assert abs(mixed["max"] - (-10 + 3)) < 1e-8 and abs(mixed["t_max"] - 1.0) < 1e-9   # -m - (u + x2) at t = 1
+    tt = np.linspace(0, 1, 11)
+    xs = ext.state(tt)
+    assert np.max(np.abs(xs[:, 0] - _unconstrained(tt)[0])) < 1e-8
+
+
+def test_a_touching_constraint_is_satisfied_but_active(problem):
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.25})
+    rep = ext.extra["path_constraints"]
+    assert ext.converged and rep["satisfied"] and not rep["inactive"]
+    assert abs(rep["constraints"][0]["max"]) < VIOLATION_TOL
+
+
+def test_a_violated_state_constraint_is_a_reported_result(problem):
+    """l = 0.2 < 1/4: the unconstrained extremal crosses the wall on ((1 - sqrt(0.2))/2, (1 + sqrt(0.2))/2);
+    the answer is not "converged" (the true solution has a touch point: not shot yet)."""
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.2})
+    assert not ext.converged and ext.status is Status.CONSTRAINT_VIOLATED
+    assert "violates the state constraint x1 <= l" in ext.reason and "not solved yet" in ext.reason
+    (a, b), = ext.extra["path_constraints"]["constraints"][0]["violated_on"]
+    exact = ((1 - math.sqrt(0.2)) / 2, (1 + math.sqrt(0.2)) / 2)
+    spacing = 1.0 / 4000
+    assert abs(a - exact[0]) <= spacing and abs(b - exact[1]) <= spacing
+    assert abs(ext.extra["path_constraints"]["constraints"][0]["max"] - 0.05) < 1e-8
+
+
+def test_a_violated_mixed_constraint_is_a_reported_result(problem):
+    """u + x2 >= -2.5 with u = -2, x2 = 1 - 2t: violated where t > 3/4."""
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.3, "m": 2.5})
+    assert not ext.converged and ext.status is Status.CONSTRAINT_VIOLATED
+    assert "mixed constraint" in ext.reason
+    (a, b), = ext.extra["path_constraints"]["constraints"][1]["violated_on"]
+    assert abs(a - 0.75) <= 1.0 / 4000 and b == 1.0
+
+
+def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path, capsys):
+    with pytest.raises(InputError, match="transcribe does not take state or mixed constraints yet"):
+        pmp_shoot.transcribe(problem)
+    model = tmp_path / "bryson_model.py"
+    model.write_text("import sympy as sp\nfrom pmp_shoot import Problem\n"
+                     "x1, x2, u, l = sp.symbols('x1 x2 u l', real=True)\n"
+                     "PROBLEM = Problem(name='bryson_model', states=[x1, x2], controls=[u], dynamics=[x2, u],\n"
+                     "    lagrange=u**2/2, final_time=1, initial=[0, 1], final=[0, -1], parameters={l: 0.2},\n"
+                     "    state_constraints=[x1 <= l])\n")
+    from pmp_shoot.cli import main
+
+    ext = tmp_path / "e.json"
+    ext.write_text("{}")
+    for argv in (["transcribe", "--model", str(model)],
+                 ["atlas", "--model", str(model), "--grid", "l=0.1:0.3:3", "--out", str(tmp_path / "atlas")],
+                 ["verify", "--model", str(model), "--extremal", str(ext)],
+                 ["continue", "--model", str(model), "--param", "l", "--from", "0.2", "--to", "0.1",
+                  "--out", str(tmp_path / "path")]):
+        code = main(argv)
+        err = capsys.readouterr().err
+        assert code == 2 and "does not take state or mixed constraints yet" in err, (argv, err)
