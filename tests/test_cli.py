@@ -149,3 +149,12 @@ def test_not_converged_exit_1_and_no_stale_result(tmp_path, capsys):
 def test_console_entry_point_process():
     r = run("solve", "--inertia", "nan")
     assert r.returncode == 2 and "finite" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_catalogue_is_named_only_where_a_model_declares_one(tmp_path, capsys):
+    """The double integrator declares no known extremals: its branch line names no catalogue."""
+    from pmp_shoot.cli import main
+
+    assert main(["solve", "--model", "double_integrator", "--json", str(tmp_path / "e.json")]) == 0
+    line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("branch:"))
+    assert line.strip() == "branch: u: +-"

@@ -24,8 +24,11 @@ def print_branch(ext, out: TextIO | None = None) -> None:
     b = ext.extra.get("branch")
     if not b:
         return
-    what = f"known extremal: {b['match']}" if b["match"] else "not in the catalogue of known extremals"
-    print(f"branch: {signature_text(b['signature'])}   ({what})", file=out)
+    data = getattr(getattr(ext, "problem", None), "data", None)
+    catalogue = bool(data is not None and data.known_extremals)
+    what = (f"   (known extremal: {b['match']})" if b["match"] else
+            "   (not in the catalogue of known extremals)" if catalogue else "")   # no catalogue: nothing to say
+    print(f"branch: {signature_text(b['signature'])}{what}", file=out)
     if b["best_known_tf"] is not None and b["best_known_tf"] < ext.tf - 1e-9:
         print(f"note: a faster extremal is known for these parameters: {b['best_known']}, "
               f"t_f = {b['best_known_tf']:.10f} (--guess {shipped(b['best_known_file'])})", file=out)
