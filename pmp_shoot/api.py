@@ -61,7 +61,6 @@ def solve(problem: Problem, guess: Any = None, *, options: SolveOptions | None =
 
 def transcribe(problem: Problem, parameters: Mapping[str, float] | None = None, **options: Any) -> Transcription:
     """The Heun transcription of ``problem`` solved by IPOPT (mesh refinement coarse to fine)."""
-    require_no_path_constraints(problem, "transcribe")
     return _transcribe(problem, problem.parameter_values(parameters), **options)
 
 

@@ -70,7 +70,7 @@ from .shooting.formulations import Segment, segment_count
 from .shooting.newton import RESIDUAL_TOL, NewtonOptions
 from .shooting.solve import refine_structure, shoot, solve_guess
 from .singular.pipeline import EPS_MIN, SINGULAR_GRID, SingularSolution
-from .solution.extremal import Extremal
+from .solution.extremal import Extremal, Status
 from .solution.guess import Guess, load_guess
 from .solution.measure import measure
 
@@ -407,18 +407,32 @@ def check_path_constraints(problem: Problem, out: Outcome) -> None:
     """A converged solution of a problem with path constraints stays converged only if it
     satisfies them (then it is an extremal of the constrained problem with mu = 0:
     `pmp_shoot.analysis.constraints`); otherwise it is reported not converged, with the violation
-    as its reason.  The report goes to ``extra["path_constraints"]``."""
+    as its reason.  The report goes to ``extra["path_constraints"]``, with the transcription's
+    answer (which takes the constraints as they are) under ``"transcription"`` when the route
+    went through one; a result that is not converged names that answer in its reason."""
     sol = out.solution
-    if not out.converged:
-        return
-    if not hasattr(sol, "state"):
+    ws = out.warm_start
+    tr = ws.transcription if ws is not None else None
+    record = None if tr is None or not tr.feasible else {
+        "grid": int(tr.grid), "status": tr.status, "cost": float(tr.cost), "tf": float(tr.tf),
+        "constraint_violation": float(tr.constraint_violation)}
+    extra = getattr(sol, "extra", None)
+    shot = out.converged or (hasattr(sol, "state") and sol.status is Status.OTHER_EXTREMAL)   # Newton converged
+    if shot and not hasattr(sol, "state"):
         sol.converged, sol.reason = False, ("the path constraints are not checked on a regularized (bang-singular) "
                                             "solution yet")
-    else:
+    elif shot:
         report = path_constraint_report(problem, sol)
+        if record is not None:
+            report["transcription"] = record
         sol.extra["path_constraints"] = report
-        if not report["satisfied"]:
+        if not report["satisfied"]:     # the more telling reason, also for another extremal than the start's
             sol.converged, sol.reason = False, violation_reason(report)
+    elif isinstance(extra, dict):
+        extra["path_constraints"] = {"satisfied": None, "transcription": record}
+    if not sol.converged and record is not None:
+        sol.reason = (f"{sol.reason}; the transcription with the path constraints (N = {record['grid']}): "
+                      f"cost {record['cost']:.10g}, t_f = {record['tf']:.10g}")
     out.converged, out.reason = bool(sol.converged), sol.reason
 
 

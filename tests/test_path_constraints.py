@@ -21,7 +21,7 @@ import sympy as sp
 import pmp_shoot
 from pmp_shoot import Control, Problem, Status, free, t
 from pmp_shoot.analysis.constraints import VIOLATION_TOL
-from pmp_shoot.errors import InputError, ProblemError
+from pmp_shoot.errors import ProblemError
 
 x1, x2, u, l, m = sp.symbols("x1 x2 u l m", real=True)
 
@@ -134,8 +134,6 @@ def test_a_violated_mixed_constraint_is_a_reported_result(problem):
 
 
 def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path, capsys):
-    with pytest.raises(InputError, match="transcribe does not take state or mixed constraints yet"):
-        pmp_shoot.transcribe(problem)
     model = tmp_path / "bryson_model.py"
     model.write_text("import sympy as sp\nfrom pmp_shoot import Problem\n"
                      "x1, x2, u, l = sp.symbols('x1 x2 u l', real=True)\n"
@@ -146,11 +144,82 @@ def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path
 
     ext = tmp_path / "e.json"
     ext.write_text("{}")
-    for argv in (["transcribe", "--model", str(model)],
-                 ["atlas", "--model", str(model), "--grid", "l=0.1:0.3:3", "--out", str(tmp_path / "atlas")],
+    for argv in (["atlas", "--model", str(model), "--grid", "l=0.1:0.3:3", "--out", str(tmp_path / "atlas")],
                  ["verify", "--model", str(model), "--extremal", str(ext)],
                  ["continue", "--model", str(model), "--param", "l", "--from", "0.2", "--to", "0.1",
                   "--out", str(tmp_path / "path")]):
         code = main(argv)
         err = capsys.readouterr().err
         assert code == 2 and "does not take state or mixed constraints yet" in err, (argv, err)
+    assert not (tmp_path / "atlas").exists() and not (tmp_path / "path").exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# the transcription takes the constraints as they are: against Bryson and Ho's closed forms
+
+def bryson_closed_form(lv: float, tt: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(cost, x1(t), lambda(0)) of the constrained problem, written from the equations.
+
+    l <= 1/6: a boundary arc on [3l, 1 - 3l]; before it x1 = l (1 - (1 - t/(3l))^3) (u linear,
+    reaching x1 = l with x1' = x1'' = 0), symmetric after it; cost 4/(9l), lambda(0) =
+    (-2/(9l^2), -2/(3l)).  1/6 <= l <= 1/4: a touch point at t = 1/2; on [0, 1/2] the cubic
+    x1 = t + a t^2 + b t^3 with x1(1/2) = l, x1'(1/2) = 0 (b = 4 - 16 l, a = -1 - 3b/4), symmetric
+    after it; u = 2a + 6bt, cost = 2 * 1/2 int_0^{1/2} u^2, lambda(0) = (-u'(0), u(0)) = (-6b, 2a)."""
+    s = np.minimum(tt, 1 - tt)
+    if lv <= 1 / 6:
+        x1 = np.where(s < 3 * lv, lv * (1 - (1 - s / (3 * lv)) ** 3), lv)
+        return 4 / (9 * lv), x1, np.array([-2 / (9 * lv ** 2), -2 / (3 * lv)])
+    b = 4 - 16 * lv
+    a = -1 - 0.75 * b
+    cost = (4 * a ** 2 * 0.5 + 2 * a * 6 * b * 0.5 ** 2 + 12 * b ** 2 * 0.5 ** 3)   # int_0^1/2 (2a + 6bt)^2
+    return cost, s + a * s ** 2 + b * s ** 3, np.array([-6 * b, 2 * a])
+
+
+def test_the_closed_form_is_the_issues_reference():
+    assert abs(bryson_closed_form(0.1, np.zeros(1))[0] - 4.4444444444) < 1e-9
+    cost, _, lam0 = bryson_closed_form(0.2, np.zeros(1))
+    assert abs(cost - 2.24) < 1e-12 and np.allclose(lam0, [-4.8, -3.2], atol=1e-12)
+
+
+@pytest.mark.parametrize("lv", [0.1, 0.2])
+def test_the_transcription_takes_a_state_constraint(problem, lv):
+    """Heun on N = 1000 cells: second order, so cost and states to ~1e-5 (measured 2.5e-5 on the
+    cost at l = 0.1); lambda(0) from the defect multipliers, which carry the costate jumps."""
+    tr = pmp_shoot.transcribe(problem, {"l": lv, "m": 10.0}, grid=1000)
+    assert tr.converged, tr.reason
+    cost, x1, lam0 = bryson_closed_form(lv, tr.t)
+    assert abs(tr.cost - cost) < 1e-4 * cost
+    assert np.max(np.abs(tr.states[:, 0] - x1)) < 1e-4
+    assert np.max(tr.states[:, 0]) <= lv + 1e-7
+    assert np.max(np.abs(tr.costates[0] - lam0)) < 1e-3 * np.max(np.abs(lam0))
+    on = tr.t[np.abs(tr.states[:, 0] - lv) < 1e-6]
+    arc = (3 * lv, 1 - 3 * lv) if lv <= 1 / 6 else (0.5, 0.5)
+    assert abs(on.min() - arc[0]) < 0.01 and abs(on.max() - arc[1]) < 0.01
+
+
+def test_the_transcription_takes_a_first_order_state_constraint_with_bang_arcs():
+    """x2 <= 1/2, |u| <= 1, (0, 0) -> (2, 0) in minimum time: accelerate to 1/2 (t = 1/2), cruise
+    for 3 (x1 from 1/8 to 15/8), brake: t_f = 4.5."""
+    v = Problem(name="velocity_limited_test", states=[x1, x2], controls=[Control(u, -1, 1)], dynamics=[x2, u],
+                lagrange=1, final_time=free, initial=[0, 0], final=[2, 0], state_constraints=[x2 <= 0.5])
+    tr = pmp_shoot.transcribe(v, grid=1000)
+    assert tr.converged, tr.reason
+    assert abs(tr.tf - 4.5) < 1e-4 and np.max(tr.states[:, 1]) <= 0.5 + 1e-7
+    cruise = tr.t[np.abs(tr.states[:, 1] - 0.5) < 1e-6]
+    assert abs(cruise.min() - 0.5) < 0.01 and abs(cruise.max() - 4.0) < 0.01
+
+
+def test_the_transcription_takes_a_mixed_constraint(problem):
+    """u + x2 >= -2.5 cuts the unconstrained u = -2 near t = 1: the answer is feasible at every
+    control point and costs more than the unconstrained 2."""
+    tr = pmp_shoot.transcribe(problem, {"l": 0.3, "m": 2.5}, grid=500)
+    assert tr.converged, tr.reason
+    c = -2.5 - (tr.controls[:, 0] + tr.states[:len(tr.controls), 1])
+    assert np.max(c) <= 1e-7 and tr.cost > 2.0 + 1e-3
+
+
+def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem):
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.1})
+    assert not ext.converged
+    rec = ext.extra["path_constraints"]["transcription"]
+    assert abs(rec["cost"] - 4 / 0.9) < 1e-3 and "the transcription with the path constraints" in ext.reason

@@ -18,7 +18,6 @@ from ..direct.transcription import solve as transcribe
 from ..errors import InputError
 from ..flow import HamiltonianFlow
 from ..io import remove_stale, write_json
-from ..problem.constraints import require_no_path_constraints
 from ..problem.statement import Problem
 from ..singular.pipeline import SingularSolution
 from ..solution.structure import Structure
@@ -152,7 +151,6 @@ def summary_line(tr: Transcription, st: Structure | None) -> str:
 def run(args: argparse.Namespace) -> int:
     check_outputs(json=args.json, plot=args.plot)
     problem, values = problem_values(args)
-    require_no_path_constraints(problem, "pmp-shoot transcribe")
     options = transcription_options(args)
     for path in (args.json, args.plot):
         if path:

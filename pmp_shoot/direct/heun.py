@@ -78,10 +78,12 @@ class HeunFunctions:
     (r rows), ``step(x, u, h) -> (x_next, ell)`` (cell controls) and ``step_nodal(x, u0, u1, h)
     -> (x_next, ell)`` (nodal controls); ``lagrange_constant`` is L when it is a number (then ell
     = L h and the cost state is not needed), else None; ``control_jacobian(x, u)`` is df/du
-    (n x m, for the default t_f guess); ``path(u)`` the constraints c(u) <= 0 the control laws
-    need beyond the box bounds (``path_rows`` of them: a Euclidean ball's ||u_B||^2 - r^2), None
-    if there are none; ``cost_bias`` a bound, per unit of time, of L minus the running cost the
-    NLP minimizes (the laws' smoothing of non-smooth costs, `ControlLaw.transcription_bias`).
+    (n x m, for the default t_f guess); ``path(x, u)`` the constraints c(x, u) <= 0 at a control
+    point: those the control laws need beyond the box bounds (a Euclidean ball's ||u_B||^2 - r^2),
+    then the statement's mixed constraints (``path_rows`` in all; None if there are none);
+    ``state_path(x)`` the statement's state constraints g(x) <= 0 (``state_rows``; None if none),
+    imposed at every grid point; ``cost_bias`` a bound, per unit of time, of L minus the running
+    cost the NLP minimizes (the laws' smoothing of non-smooth costs, `ControlLaw.transcription_bias`).
     """
 
     n: int
@@ -98,6 +100,8 @@ class HeunFunctions:
     path: Any = None
     path_rows: int = 0
     cost_bias: float = 0.0
+    state_path: Any = None
+    state_rows: int = 0
 
     def stepper(self, controls: str) -> Any:
         return self.step_nodal if scheme_offset(controls) else self.step
@@ -126,6 +130,8 @@ def heun_functions(problem: Problem, values: Mapping[str, float]) -> HeunFunctio
         bias += float(sp.sympify(law.transcription_bias(width)).subs(subs))
     lag = lagrange.subs(subs)
     path_exprs = [sp.sympify(c).subs(subs) for law in laws for c in law.transcription_constraints()]
+    path_exprs += [c.expr.subs(subs) for c in problem.mixed_constraints]
+    state_exprs = [c.expr.subs(subs) for c in problem.state_constraints]
     F = ca.Function("F", [x, u], [ca.vertcat(*_to_casadi(dyn, args, xs + uu))], ["x", "u"], ["f"])
     L = ca.Function("L", [x, u], [_to_casadi([lag], args, xs + uu)[0]], ["x", "u"], ["L"])
     g = _to_casadi([sp.sympify(problem.mayer).subs(subs)], problem.states, xs)[0]
@@ -149,11 +155,14 @@ def heun_functions(problem: Problem, values: Mapping[str, float]) -> HeunFunctio
     k2n = F(xa, u1)
     step_nodal = ca.Function("heun_nodal", [x, u, u1, h], [x + h / 2 * (k1 + k2n), ell(L(x, u), L(xa, u1))],
                              ["x", "u0", "u1", "h"], ["x_next", "ell"])
-    path = None
+    path = state_path = None
     if path_exprs:
-        path = ca.Function("path", [u], [ca.vertcat(*_to_casadi(path_exprs, us, uu))], ["u"], ["c"])
+        path = ca.Function("path", [x, u], [ca.vertcat(*_to_casadi(path_exprs, args, xs + uu))], ["x", "u"], ["c"])
+    if state_exprs:
+        state_path = ca.Function("state_path", [x], [ca.vertcat(*_to_casadi(state_exprs, problem.states, xs))],
+                                 ["x"], ["g"])
     return HeunFunctions(n, m, len(psi), F, L, mayer, manifold, step, step_nodal, jac_u, const, path, len(path_exprs),
-                         bias)
+                         bias, state_path, len(state_exprs))
 
 
 def integrate_controls(fns: HeunFunctions, x0: np.ndarray, U: np.ndarray, h: float, controls: str

@@ -9,6 +9,8 @@ t_f, h = t_f / N is a number.  The NLP is
     subject to x_{k+1} - Phi(x_k, u_k(, u_{k+1}), h_k) = 0     (k = 0..N-1, `pmp_shoot.direct.heun`),
                x_0 = x(0) and x_N = x(t_f) on the fixed components, psi(x_N) = 0,
                lo <= u <= hi (IPOPT bounds; +-inf where a side is unbounded),
+               c(x_k, u_k) <= 0 (the laws' control constraints, the mixed constraints; each control point),
+               g(x_k) <= 0 (the state constraints, k = 0..N),
                1e-6/N <= h_k <= t_f_max/N (free t_f; on every step or on h_0 alone, `step_bounds`),
 
 with w_i the width of u_i's interval (1 if unbounded).  For a constant L (minimum time) the
@@ -249,8 +251,10 @@ def heun_nlp(fns: HeunFunctions, data: Any, grid: int, controls: str, smoothing:
     cons = [ca.vec(defects)] + ([ca.vec(Hs[:, 1:] - Hs[:, :-1])] if tf_free and N > 1 else [])
     if fns.r:
         cons.append(fns.manifold(X[:, -1]))
-    if fns.path is not None:        # the laws' control constraints c(u_k) <= 0, at every control point
-        cons.append(ca.vec(fns.path.map(nU)(U)))
+    if fns.path is not None:        # c(x_k, u_k) <= 0 at every control point (the laws', the mixed ones)
+        cons.append(ca.vec(fns.path.map(nU)(X[:, :nU], U)))
+    if fns.state_path is not None:  # the state constraints g(x_k) <= 0 at every grid point
+        cons.append(ca.vec(fns.state_path.map(N + 1)(X)))
     return HeunNLP(fns, NLPLayout(n, m, N, nodal, tf_free, fns.r), x, X, U, Hs, cost, objective, ca.vertcat(*cons),
                    weights, None if tf_free else float(data.tf) / N)
 
@@ -304,7 +308,7 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
                             "ipopt.max_iter": int(max_iter), "ipopt.linear_solver": "mumps", "ipopt.print_level": 0,
                             "ipopt.sb": "yes", "print_time": False, "ipopt.mu_strategy": "adaptive"}
     ng_extra = nlp.layout.n_step_rows
-    n_path = fns.path_rows * nU
+    n_path = fns.path_rows * nU + fns.state_rows * (N + 1)
     lbg, ubg = np.zeros(nlp.layout.ng + n_path), np.zeros(nlp.layout.ng + n_path)
     lbg[nlp.layout.ng:] = -np.inf
     args: dict[str, Any] = {"x0": np.concatenate(x0), "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
