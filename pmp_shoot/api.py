@@ -71,7 +71,6 @@ def verify(extremal: Extremal, problem: Problem | None = None, **options: Any) -
     pr = problem or extremal.problem
     if pr is None:
         raise InputError("verify: the extremal does not carry its problem; pass problem=...")
-    require_no_path_constraints(pr, "verify")
     return _verify(HamiltonianFlow(pr, extremal.parameters), extremal, **options)
 
 

@@ -145,7 +145,6 @@ def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path
     ext = tmp_path / "e.json"
     ext.write_text("{}")
     for argv in (["atlas", "--model", str(model), "--grid", "l=0.1:0.3:3", "--out", str(tmp_path / "atlas")],
-                 ["verify", "--model", str(model), "--extremal", str(ext)],
                  ["continue", "--model", str(model), "--param", "l", "--from", "0.2", "--to", "0.1",
                   "--out", str(tmp_path / "path")]):
         code = main(argv)
@@ -223,3 +222,54 @@ def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem):
     assert not ext.converged
     rec = ext.extra["path_constraints"]["transcription"]
     assert abs(rec["cost"] - 4 / 0.9) < 1e-3 and "the transcription with the path constraints" in ext.reason
+
+
+# ---------------------------------------------------------------------------------------------
+# verify: what carries over from the test without the constraints
+
+@pytest.mark.parametrize("lv, inactive", [(0.3, True), (0.25, False)])
+def test_verify_a_minimum_that_satisfies_its_constraints(problem, lv, inactive):
+    """Without the wall the problem is LQ with no conjugate point (a local minimum by the Jacobi
+    test); satisfying x1 <= l it is one with the wall too."""
+    ext = pmp_shoot.solve(problem, parameters={"l": lv})
+    rep = pmp_shoot.verify(ext)
+    assert rep.ok, rep.summary
+    assert rep.path_constraints["satisfied"] and rep.path_constraints["inactive"] is inactive
+    assert ("inactive along the extremal" if inactive else "one touches its boundary") in rep.summary
+
+
+def test_verify_a_violated_constraint_applies_no_test(problem):
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.2})
+    rep = pmp_shoot.verify(ext)
+    assert not rep.ok and rep.test.startswith("none") and "violates the state constraint" in rep.summary
+    assert rep.conjugate_points is None and rep.ssc is None
+
+
+def test_a_negative_verdict_with_a_touching_constraint_is_undecided():
+    from pmp_shoot.analysis.verify import VerifyReport, with_path_constraints
+
+    failed = VerifyReport(converged=True, reason="", ok=False, summary="verify: not a local minimum (conjugate time 1.2)",
+                          model="m", parameters={}, test="conjugate points (Jacobi fields)")
+    touching = {"satisfied": True, "inactive": False, "constraints": [{"text": "x1 <= l", "max": 0.0, "t_max": 0.5}]}
+    rep = with_path_constraints(failed, touching)
+    assert not rep.ok and rep.summary.startswith("verify: undecided: a path constraint touches its boundary")
+    inactive = {"satisfied": True, "inactive": True, "constraints": [{"text": "x1 <= l", "max": -0.1, "t_max": 0.5}]}
+    rep = with_path_constraints(VerifyReport(converged=True, reason="", ok=False, summary="verify: not a local minimum",
+                                             model="m", parameters={}, test="t"), inactive)
+    assert rep.summary.startswith("verify: not a local minimum") and not rep.ok
+
+
+def test_verify_command_on_a_constrained_model(tmp_path, capsys):
+    from pmp_shoot.cli import main
+
+    model = tmp_path / "wall.py"
+    model.write_text("import sympy as sp\nfrom pmp_shoot import Problem\n"
+                     "x1, x2, u = sp.symbols('x1 x2 u', real=True)\n"
+                     "PROBLEM = Problem(name='bryson_constrained_test', states=[x1, x2], controls=[u], dynamics=[x2, u],\n"
+                     "    lagrange=u**2/2, final_time=1, initial=[0, 1], final=[0, -1],\n"
+                     "    state_constraints=[x1 <= 0.3])\n")
+    out, rep = tmp_path / "e.json", tmp_path / "v.json"
+    assert main(["solve", "--model", str(model), "--json", str(out), "--quiet"]) == 0
+    code = main(["verify", "--model", str(model), "--extremal", str(out), "--json", str(rep)])
+    text = capsys.readouterr().out
+    assert code == 0 and "path constraints inactive along the extremal" in text, text

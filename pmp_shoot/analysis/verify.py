@@ -18,6 +18,10 @@
   re-solved extremal a global minimum; otherwise the verdict is "undecided" (the Jacobi fields
   are reported as a diagnostic).
 
+With state or mixed constraints (`with_path_constraints`): a violated one ends the verification
+(no test applies); satisfied ones keep a positive verdict, and a negative one only where every
+constraint is strictly inactive along the extremal ("undecided" where one touches).
+
 The report is a `VerifyReport` (schema ``pmp_shoot.verify/1``; the keys are documented in
 README.md, "pmp-shoot verify"): ``ok`` is True when everything converged and the sufficient
 conditions hold.
@@ -40,6 +44,7 @@ from ..solution.extremal import Extremal
 from ..solution.structure import Structure
 from .arcs import ArcProblem, structure_of
 from .conjugate import conjugate_points, segments_of
+from .constraints import path_constraint_report, violation_reason
 from .convexity import TEST as CONVEX_TEST
 from .convexity import Convexity, mangasarian
 from .sensitivity import finite_difference_check, kkt_sensitivities
@@ -72,6 +77,7 @@ class VerifyReport(Result):
     sensitivities: dict = field(default_factory=dict)
     conjugate_points: dict | None = None
     convexity: dict | None = None
+    path_constraints: dict | None = None
 
 
 def _say(progress: IO[str] | None, msg: str) -> None:
@@ -102,12 +108,49 @@ def is_bang_bang(flow: HamiltonianFlow, ext: Extremal) -> bool:
 
 def verify(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequence[str] = (), fd_check: bool = True,
            progress: IO[str] | None = None) -> VerifyReport:
-    """The SSC path for a bang-bang extremal, the conjugate-point path otherwise (module docstring)."""
+    """The SSC path for a bang-bang extremal, the conjugate-point path otherwise (module
+    docstring); with path constraints, `with_path_constraints` says what carries over."""
+    pr = flow.problem
+    constraints = None
+    if pr.path_constraints:
+        if ext.problem is None:
+            ext.problem = pr
+        constraints = path_constraint_report(pr, ext)
+        if not constraints["satisfied"]:
+            return VerifyReport(converged=False, reason=violation_reason(constraints), ok=False,
+                                summary=f"verify: {violation_reason(constraints)}; no second-order test "
+                                "applies (it is not an extremal of the constrained problem)", model=pr.name,
+                                parameters=dict(flow.values), test="none (a path constraint is violated)",
+                                path_constraints=constraints)
     if is_bang_bang(flow, ext):
-        return verify_extremal(flow, ext, sensitivity=sensitivity, fd_check=fd_check, progress=progress)
-    smooth_laws = set(flow.law_kinds) <= {"smooth", "bang"}
-    return verify_conjugate(flow, ext, progress=progress,
-                            convexity=None if smooth_laws else mangasarian(flow.problem, flow.values))
+        rep = verify_extremal(flow, ext, sensitivity=sensitivity, fd_check=fd_check, progress=progress)
+    else:
+        smooth_laws = set(flow.law_kinds) <= {"smooth", "bang"}
+        rep = verify_conjugate(flow, ext, progress=progress,
+                               convexity=None if smooth_laws else mangasarian(pr, flow.values))
+    return rep if constraints is None else with_path_constraints(rep, constraints)
+
+
+def with_path_constraints(rep: VerifyReport, constraints: dict[str, Any]) -> VerifyReport:
+    """The verdict of the test without path constraints, for the constrained problem.
+
+    A minimum (local or global) of the problem without its path constraints that satisfies them
+    is one of the problem with them (its feasible set is smaller).  Where every constraint is
+    strictly inactive along the extremal, a negative verdict carries over as well (the nearby
+    trajectories the test compares with are feasible); where one touches its boundary, it does
+    not: the verdict is "undecided"."""
+    rep.path_constraints = constraints
+    worst = max(constraints["constraints"], key=lambda c: c["max"])
+    where = f"{worst['text']}: largest value {worst['max']:.3g} at t = {worst['t_max']:.6g}"
+    if constraints["inactive"]:
+        rep.summary += f"; path constraints inactive along the extremal ({where}): the verdict holds with them"
+    elif rep.ok:
+        rep.summary += (f"; path constraints satisfied, one touches its boundary ({where}): a minimum without them "
+                        "that satisfies them is one with them")
+    else:
+        rep.summary = (f"verify: undecided: a path constraint touches its boundary ({where}) and the test without "
+                       f"the constraints ({rep.test}) established no minimum; what it found: {rep.summary}")
+    return rep
 
 
 def _event_section(ext: Extremal) -> dict[str, Any]:

@@ -26,7 +26,6 @@ from ..errors import GuessError, InputError
 from ..flow import HamiltonianFlow
 from ..io import read_json_object, remove_stale, shipped, shipped_guess, write_json
 from ..problem.codegen import MODE_REGULARIZED, MODE_STANDARD
-from ..problem.constraints import require_no_path_constraints
 from ..shooting.solve import shoot, solve_guess
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict, load_guess
@@ -136,7 +135,6 @@ def run(args: argparse.Namespace) -> int:
     """``pmp-shoot verify``: the exit code (`pmp_shoot.cli.exits`)."""
     check_outputs(json=args.json)
     problem, values = problem_values(args)
-    require_no_path_constraints(problem, "pmp-shoot verify")
     if args.sensitivity is not None:
         names = [s.strip() for s in args.sensitivity.split(",") if s.strip()]
     else:
