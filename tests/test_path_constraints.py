@@ -248,8 +248,9 @@ def test_verify_a_violated_constraint_applies_no_test(problem):
 def test_a_negative_verdict_with_a_touching_constraint_is_undecided():
     from pmp_shoot.analysis.verify import VerifyReport, with_path_constraints
 
-    failed = VerifyReport(converged=True, reason="", ok=False, summary="verify: not a local minimum (conjugate time 1.2)",
-                          model="m", parameters={}, test="conjugate points (Jacobi fields)")
+    failed = VerifyReport(converged=True, reason="", ok=False,
+                          summary="verify: not a local minimum (conjugate time 1.2)", model="m", parameters={},
+                          test="conjugate points (Jacobi fields)")
     touching = {"satisfied": True, "inactive": False, "constraints": [{"text": "x1 <= l", "max": 0.0, "t_max": 0.5}]}
     rep = with_path_constraints(failed, touching)
     assert not rep.ok and rep.summary.startswith("verify: undecided: a path constraint touches its boundary")
@@ -265,7 +266,8 @@ def test_verify_command_on_a_constrained_model(tmp_path, capsys):
     model = tmp_path / "wall.py"
     model.write_text("import sympy as sp\nfrom pmp_shoot import Problem\n"
                      "x1, x2, u = sp.symbols('x1 x2 u', real=True)\n"
-                     "PROBLEM = Problem(name='bryson_constrained_test', states=[x1, x2], controls=[u], dynamics=[x2, u],\n"
+                     "PROBLEM = Problem(name='bryson_constrained_test', states=[x1, x2], controls=[u],\n"
+                     "    dynamics=[x2, u],\n"
                      "    lagrange=u**2/2, final_time=1, initial=[0, 1], final=[0, -1],\n"
                      "    state_constraints=[x1 <= 0.3])\n")
     out, rep = tmp_path / "e.json", tmp_path / "v.json"
