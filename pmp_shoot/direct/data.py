@@ -41,7 +41,10 @@ class Transcription(Result):
     ``multipliers`` (N, n) the defect multipliers mu_k; ``nu`` the estimate of the terminal
     manifold's multipliers; ``cost`` g(x_N) + sum ell_k (without the smoothing term);
     ``history`` one entry per solve of the mesh refinement; ``cost_bias`` a bound, per unit of
-    time, of L minus the running cost minimized (the smoothing of L1 and norm costs).
+    time, of L minus the running cost minimized (the smoothing of L1 and norm costs);
+    ``state_constraint_multipliers`` (N+1, number of state constraints) IPOPT's multipliers w_k >= 0
+    of g(x_k) <= 0 and ``mixed_constraint_multipliers`` (control points, number of mixed ones) those
+    of c(x_k, u_k) <= 0 (empty without them; `pmp_shoot.direct.junctions` reads them).
     """
 
     SCHEMA: ClassVar[str] = "pmp_shoot.transcription/2"
@@ -70,6 +73,8 @@ class Transcription(Result):
     control_scheme: str = "cell"
     smoothing: float = 0.0
     cost_bias: float = 0.0
+    state_constraint_multipliers: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
+    mixed_constraint_multipliers: np.ndarray = field(default_factory=lambda: np.empty((0, 0)))
     problem: Any = field(default=None, repr=False, compare=False, metadata={"json": False})
 
     @property
@@ -129,7 +134,17 @@ class Transcription(Result):
                 "nu": [float(v) for v in self.nu], "smoothing": float(self.smoothing),
                 "cost_bias": float(self.cost_bias),
                 "hamiltonian_range": [float(ham.min()), float(ham.max())] if ham.size else [],
-                "history": list(self.history)}
+                "history": list(self.history), **self._constrained()}
+
+    def _constrained(self) -> dict[str, Any]:
+        """``path_constraints``: the boundary arcs and touch points of a problem with path
+        constraints (`pmp_shoot.direct.junctions`), nothing without them."""
+        if self.problem is None or not getattr(self.problem, "path_constraints", ()) \
+                or self.state_constraint_multipliers.size + self.mixed_constraint_multipliers.size == 0:
+            return {}
+        from .junctions import constrained_structure
+
+        return {"path_constraints": constrained_structure(self)}
 
     def to_dict(self, structure: Mapping | None = None, arrays: bool = False, digits: int = 10,
                 switching: bool = True) -> dict[str, Any]:

@@ -355,6 +355,9 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
     lam_g = np.asarray(sol["lam_g"]).ravel()
     mu = lam_g[:n * N].reshape((n, N), order="F").T.copy()
     nu = -lam_g[n * N + ng_extra:nlp.layout.ng].copy()
+    law_rows = fns.path_rows - len(problem.mixed_constraints)
+    w_path = lam_g[nlp.layout.ng:nlp.layout.ng + fns.path_rows * nU].reshape((fns.path_rows, nU), order="F").T
+    w_state = lam_g[nlp.layout.ng + fns.path_rows * nU:].reshape((fns.state_rows, N + 1), order="F").T
     gv = np.asarray(sol["g"]).ravel()
     gv = np.concatenate([gv[:nlp.layout.ng], np.maximum(gv[nlp.layout.ng:], 0.0)])
     viol = float(np.max(np.abs(gv))) if gv.size else 0.0
@@ -368,4 +371,5 @@ def solve_grid(problem: Problem, values: Mapping[str, float], grid: int, guess: 
         t=np.linspace(0.0, tf_v, N + 1), states=Xv, controls=Uv, costates=costates, switching=sigma,
         hamiltonian=ham, lower=data.lo.copy(), upper=data.hi.copy(), constraint_violation=viol,
         cost=float(cost_fn(xs)), tf_free=tf_free, multipliers=mu, nu=nu, history=history, control_scheme=controls,
-        smoothing=float(smoothing), cost_bias=float(fns.cost_bias), problem=problem)
+        smoothing=float(smoothing), cost_bias=float(fns.cost_bias), state_constraint_multipliers=w_state.copy(),
+        mixed_constraint_multipliers=w_path[:, law_rows:].copy(), problem=problem)

@@ -1,0 +1,147 @@
+"""Boundary arcs, touch points and their multipliers, read off a transcription with path constraints.
+
+The NLP (`pmp_shoot.direct.nlp`) imposes g(x_k) <= 0 at every grid point and c(x_k, u_k) <= 0 at
+every control point; IPOPT's multipliers w_k >= 0 of those rows are the discrete form of the
+constraint's multiplier measure (direct adjoining, Hartl, Sethi and Vickson 1995, with H = lambda
+. f - L maximized and the constraint written h = -g >= 0):
+
+    lambda' = -H_x + mu g_x on a boundary arc (mu >= 0, density w_k / h),
+    lambda(tau+) = lambda(tau-) + eta g_x(x(tau)) at a junction or touch point (eta >= 0, the
+    sum of the w_k around tau).
+
+`constrained_structure` finds, for each constraint, the runs of grid points where it is active
+(g >= -``tol``): a run longer than ``min_cells`` cells is a boundary arc [t_entry, t_exit], a shorter
+one a touch point; it reports the jumps eta at the entry, the exit and the touch points (the w_k
+within ``window`` cells of the instant), the mean of mu on the rest of the arc, and whether every
+multiplier has the sign the conditions require.  These estimates are what a shooting of the
+constrained structure would start from; the accuracy is the grid's (Heun: second order in h).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import sympy as sp
+
+if TYPE_CHECKING:
+    from .data import Transcription
+
+#: a constraint value above -ACTIVE_TOL counts as active
+ACTIVE_TOL = 1e-6
+#: a multiplier below -SIGN_TOL has the wrong sign
+SIGN_TOL = 1e-8
+
+
+def _runs(active: np.ndarray) -> list[tuple[int, int]]:
+    """The [first, last] indices of the runs of True."""
+    out, start = [], None
+    for i, a in enumerate(active):
+        if a and start is None:
+            start = i
+        if start is not None and (not a or i == len(active) - 1):
+            out.append((start, i if a else i - 1))
+            start = None
+    return out
+
+
+def _values(tr: Transcription, constraint: Any, times: np.ndarray) -> np.ndarray:
+    pr = tr.problem
+    x = tr.states if len(times) == len(tr.t) else tr.control_points()[:, :pr.n]
+    u = np.asarray(tr.controls, float)
+    p = [float(tr.parameters[name]) for name in pr.parameter_names]
+    args = [*pr.states, *(c.symbol for c in pr.controls), *pr.parameters]
+    f = sp.lambdify(args, constraint.expr, modules="numpy")
+    if constraint.kind == "state":
+        u = np.zeros((len(times), pr.m))
+    return np.broadcast_to(np.asarray(f(*x.T, *u.T, *p), float), times.shape)
+
+
+def _peak(w: np.ndarray, lo: int, hi: int, floor: float) -> int | None:
+    """The index of the largest multiplier in [lo, hi] if it stands out of the arc's density
+    (over ``floor``: a jump's mass, not the density of mu), else None."""
+    if hi < lo:
+        return None
+    k = lo + int(np.argmax(w[lo:hi + 1]))
+    return k if w[k] > floor else None
+
+
+def constrained_structure(tr: Transcription, *, tol: float = ACTIVE_TOL, band: float | None = None,
+                          min_cells: int = 3, window: int = 5) -> list[dict[str, Any]]:
+    """One entry per path constraint of ``tr``'s problem (module docstring): ``text``, ``kind``,
+    ``order``, ``arcs`` (each ``{"type": "boundary", "t_entry", "t_exit", "entry_jump",
+    "exit_jump", "mu_mean"}`` or ``{"type": "touch", "t", "jump"}``; for a mixed
+    constraint no jumps, its multiplier density on the arc), ``multiplier_min`` and ``signs_ok``.
+
+    An arc is a maximal run of points with g >= -``band`` (default 100 h^2: the discrete solution
+    sags off the boundary between junctions where mu = 0) holding a point with g >= -``tol``.  Its
+    entry (exit) is the largest multiplier in its first (last) half where that stands out of the
+    density (a jump's mass: over 20 h times the median density), else the first (last) point with
+    g >= -``tol``; a jump is the multipliers' sum within ``window`` points of the instant (the
+    density's share included: about 2 window h mu), ``mu_mean`` the multipliers' sum over the arc
+    away from the junctions (2 ``window`` points off) divided by its length: the mean of mu there
+    (node by node the multipliers of a nodal grid oscillate; their sums do not)."""
+    pr = tr.problem
+    if pr is None or not pr.path_constraints:
+        return []
+    h = tr.tf / tr.grid
+    sag = 100 * h * h if band is None else band
+    out = []
+    k_state = k_mixed = 0
+    for c in pr.path_constraints:
+        if c.kind == "state":
+            times, w = tr.t, tr.state_constraint_multipliers[:, k_state]
+            k_state += 1
+        else:
+            times, w = tr.control_times, tr.mixed_constraint_multipliers[:, k_mixed]
+            k_mixed += 1
+        g = _values(tr, c, times)
+        arcs = []
+        for a0, b0 in _runs(g >= -max(sag, tol)):
+            close = np.flatnonzero(g[a0:b0 + 1] >= -tol)
+            if close.size == 0:
+                continue
+            a, b = a0 + int(close[0]), a0 + int(close[-1])
+            if b - a >= min_cells:
+                typical = float(np.median(w[a:b + 1]))        # w of the density (nodal grids oscillate)
+                floor = max(20 * typical, 1e3 * SIGN_TOL)
+                mid = (a0 + b0) // 2
+                a = _peak(w, a0, mid, floor) if _peak(w, a0, mid, floor) is not None else a
+                b = _peak(w, mid + 1, b0, floor) if _peak(w, mid + 1, b0, floor) is not None else b
+                inner = slice(a + 2 * window + 1, b - 2 * window)
+                span = float(times[inner][-1] - times[inner][0]) + h if b - a > 4 * window + 2 else 0.0
+                arc = {"type": "boundary", "t_entry": float(times[a]), "t_exit": float(times[b]),
+                       "mu_mean": float(w[inner].sum()) / span if span > 0 else None}
+                if c.kind == "state":
+                    arc["entry_jump"] = float(w[max(a - window, 0):a + window + 1].sum())
+                    arc["exit_jump"] = float(w[b - window:min(b + window, len(w) - 1) + 1].sum())
+            else:
+                k = a + int(np.argmax(g[a:b + 1]))
+                arc = {"type": "touch", "t": float(times[k]),
+                       "jump": float(w[max(a0 - window, 0):min(b0 + window, len(w) - 1) + 1].sum())}
+            arcs.append(arc)
+        out.append({"text": c.text, "kind": c.kind, "order": c.order, "arcs": arcs,
+                    "multiplier_min": float(w.min()) if w.size else 0.0,
+                    "signs_ok": bool(w.size == 0 or w.min() >= -SIGN_TOL)})
+    return out
+
+
+def describe(structure: list[dict[str, Any]]) -> list[str]:
+    """Lines for the terminal: each constraint's boundary arcs and touch points."""
+    lines = []
+    for c in structure:
+        head = f"{c['kind']} constraint {c['text']}" + (f" (order {c['order']})" if c["kind"] == "state" else "")
+        if not c["arcs"]:
+            lines.append(f"{head}: inactive")
+            continue
+        parts = []
+        for a in c["arcs"]:
+            if a["type"] == "touch":
+                parts.append(f"touch point at t = {a['t']:.6g} (jump {a['jump']:.6g})")
+            else:
+                jumps = (f", jumps {a['entry_jump']:.6g} / {a['exit_jump']:.6g}" if "entry_jump" in a else "")
+                mu = "" if a["mu_mean"] is None else f", mean multiplier {a['mu_mean']:.4g}"
+                parts.append(f"boundary arc [{a['t_entry']:.6g}, {a['t_exit']:.6g}]{jumps}{mu}")
+        signs = "" if c["signs_ok"] else f"; a multiplier has the wrong sign ({c['multiplier_min']:.3g})"
+        lines.append(f"{head}: " + "; ".join(parts) + signs)
+    return lines
