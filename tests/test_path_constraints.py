@@ -222,6 +222,8 @@ def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem):
     assert not ext.converged
     rec = ext.extra["path_constraints"]["transcription"]
     assert abs(rec["cost"] - 4 / 0.9) < 1e-3 and "the transcription with the path constraints" in ext.reason
+    (arc,) = rec["structure"][0]["arcs"]
+    assert arc["type"] == "boundary" and abs(arc["t_entry"] - 0.3) < 0.01 and "boundary arc [0.3" in ext.reason
 
 
 # ---------------------------------------------------------------------------------------------
