@@ -20,9 +20,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import sympy as sp
 
-from ..problem.statement import TIME, Problem
+from ..problem.constraints import constraint_values
+from ..problem.statement import Problem
+from ..runs import runs
 
 #: a constraint value above this counts as violated (the integration's own accuracy is ~1e-10)
 VIOLATION_TOL = 1e-8
@@ -36,17 +37,8 @@ def _times(ext: Any, samples: int) -> np.ndarray:
 
 
 def _intervals(t: np.ndarray, bad: np.ndarray) -> list[list[float]]:
-    """The runs of ``bad`` samples as [first, last] times."""
-    out: list[list[float]] = []
-    start = None
-    for i, b in enumerate(bad):
-        if b and start is None:
-            start = i
-        if start is not None and (not b or i == len(bad) - 1):
-            end = i if b else i - 1
-            out.append([float(t[start]), float(t[end])])
-            start = None
-    return out
+    """The runs of ``bad`` samples as [first, last] times (`pmp_shoot.runs`)."""
+    return [[float(t[a]), float(t[b - 1])] for on, a, b in runs(bool(v) for v in bad) if on]
 
 
 def path_constraint_report(problem: Problem, ext: Any, *, samples: int = 4001,
@@ -59,17 +51,10 @@ def path_constraint_report(problem: Problem, ext: Any, *, samples: int = 4001,
     t = _times(ext, samples)
     x = np.atleast_2d(ext.state(t))
     u = np.atleast_2d(ext.control(t))
-    values = dict(ext.parameters or {})
-    p = [float(values.get(name, problem.defaults.get(name, np.nan))) for name in problem.parameter_names]
-    states = list(problem.states)
-    controls = [c.symbol for c in problem.controls]
+    values = {**problem.defaults, **dict(ext.parameters or {})}
     items = []
     for c in problem.path_constraints:
-        expr = c.expr
-        if TIME in expr.free_symbols and TIME not in states:
-            expr = expr.subs(TIME, sp.Symbol("_t_sample"))
-        f = sp.lambdify([*states, *controls, *problem.parameters, sp.Symbol("_t_sample")], expr, modules="numpy")
-        g = np.broadcast_to(np.asarray(f(*x.T, *u.T, *p, t), float), t.shape)
+        g = constraint_values(problem, c, x, u, values)
         k = int(np.nanargmax(g)) if np.isfinite(g).any() else 0
         items.append({"text": c.text, "kind": c.kind, "order": c.order, "max": float(g[k]), "t_max": float(t[k]),
                       "violated_on": _intervals(t, ~(g <= tol))})

@@ -22,7 +22,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import sympy as sp
+
+from ..problem.constraints import constraint_values
+from ..runs import runs
 
 if TYPE_CHECKING:
     from .data import Transcription
@@ -34,27 +36,16 @@ SIGN_TOL = 1e-8
 
 
 def _runs(active: np.ndarray) -> list[tuple[int, int]]:
-    """The [first, last] indices of the runs of True."""
-    out, start = [], None
-    for i, a in enumerate(active):
-        if a and start is None:
-            start = i
-        if start is not None and (not a or i == len(active) - 1):
-            out.append((start, i if a else i - 1))
-            start = None
-    return out
+    """The [first, last] indices of the runs of True (`pmp_shoot.runs`)."""
+    return [(a, b - 1) for on, a, b in runs(bool(v) for v in active) if on]
 
 
 def _values(tr: Transcription, constraint: Any, times: np.ndarray) -> np.ndarray:
+    """The constraint at the grid points (state constraints) or the control points (mixed)."""
     pr = tr.problem
     x = tr.states if len(times) == len(tr.t) else tr.control_points()[:, :pr.n]
-    u = np.asarray(tr.controls, float)
-    p = [float(tr.parameters[name]) for name in pr.parameter_names]
-    args = [*pr.states, *(c.symbol for c in pr.controls), *pr.parameters]
-    f = sp.lambdify(args, constraint.expr, modules="numpy")
-    if constraint.kind == "state":
-        u = np.zeros((len(times), pr.m))
-    return np.broadcast_to(np.asarray(f(*x.T, *u.T, *p), float), times.shape)
+    u = np.asarray(tr.controls, float) if constraint.kind == "mixed" else np.zeros((len(times), pr.m))
+    return constraint_values(pr, constraint, x, u, tr.parameters)
 
 
 def _peak(w: np.ndarray, lo: int, hi: int, floor: float) -> int | None:

@@ -181,3 +181,16 @@ def require_no_path_constraints(problem: Any, what: str) -> None:
     if cons:
         raise InputError(f"{what} does not take state or mixed constraints yet ({problem.name}: {cons[0].text}); "
                          "solve checks them along the extremal it finds")
+
+
+def constraint_values(problem: Any, constraint: PathConstraint, x: Any, u: Any,
+                      values: Mapping[str, float]) -> Any:
+    """g(x_k[, t_k]) or c(x_k, u_k[, t_k]) at the rows of ``x`` (k, n; the clock, if any, is its
+    last column) and ``u`` (k, m), at the parameter ``values`` (name -> value): shape (k,)."""
+    import numpy as np
+
+    args = [*problem.states, *(c.symbol for c in problem.controls), *problem.parameters]
+    f = sp.lambdify(args, constraint.expr, modules="numpy")
+    x, u = np.atleast_2d(np.asarray(x, float)), np.atleast_2d(np.asarray(u, float))
+    p = [float(values[name]) for name in problem.parameter_names]
+    return np.broadcast_to(np.asarray(f(*x.T, *u.T, *p), float), (x.shape[0],)).copy()
