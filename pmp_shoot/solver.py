@@ -59,7 +59,6 @@ from .analysis.branches import identify
 from .analysis.constraints import path_constraint_report, violation_reason
 from .direct.data import Transcription
 from .direct.junctions import constrained_structure
-from .direct.junctions import describe as describe_constrained
 from .direct.transcription import CONTROL_SCHEMES, DEFAULTS
 from .direct.warmstart import COARSE_GRID, WARM_START_NODES, WarmStart
 from .errors import InputError, PmpError
@@ -415,9 +414,11 @@ def check_path_constraints(problem: Problem, out: Outcome) -> None:
     sol = out.solution
     ws = out.warm_start
     tr = ws.transcription if ws is not None else None
+    found = constrained_structure(tr) if tr is not None and tr.feasible else []
     record = None if tr is None or not tr.feasible else {
         "grid": int(tr.grid), "status": tr.status, "cost": float(tr.cost), "tf": float(tr.tf),
-        "constraint_violation": float(tr.constraint_violation), "structure": constrained_structure(tr)}
+        "constraint_violation": float(tr.constraint_violation),
+        "structure": [c.to_dict() for c in found]}
     extra = getattr(sol, "extra", None)
     shot = out.converged or (hasattr(sol, "state") and sol.status is Status.OTHER_EXTREMAL)   # Newton converged
     if shot and not hasattr(sol, "state"):
@@ -433,9 +434,9 @@ def check_path_constraints(problem: Problem, out: Outcome) -> None:
     elif isinstance(extra, dict):
         extra["path_constraints"] = {"satisfied": None, "transcription": record}
     if not sol.converged and record is not None:
-        found = "; ".join(line for line in describe_constrained(record["structure"]) if not line.endswith("inactive"))
+        active = "; ".join(c.describe() for c in found if c.arcs)
         sol.reason = (f"{sol.reason}; the transcription with the path constraints (N = {record['grid']}): "
-                      f"cost {record['cost']:.10g}, t_f = {record['tf']:.10g}" + (f"; {found}" if found else ""))
+                      f"cost {record['cost']:.10g}, t_f = {record['tf']:.10g}" + (f"; {active}" if active else ""))
     out.converged, out.reason = bool(sol.converged), sol.reason
 
 

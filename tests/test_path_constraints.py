@@ -291,12 +291,17 @@ def test_boundary_arc_and_its_junction_jumps(problem):
 
     tr = pmp_shoot.transcribe(problem, {"l": 0.1, "m": 10.0}, grid=1000)
     wall, mixed = constrained_structure(tr)
-    assert wall["signs_ok"] and mixed["arcs"] == []
-    (arc,) = wall["arcs"]
+    assert wall.signs_ok and mixed.arcs == []
+    (arc,) = wall.arcs
     h, eta = 1e-3, 2 / (9 * 0.1 ** 2)
-    assert arc["type"] == "boundary" and abs(arc["t_entry"] - 0.3) <= 2 * h and abs(arc["t_exit"] - 0.7) <= 2 * h
-    assert abs(arc["entry_jump"] - eta) < 0.01 * eta and abs(arc["exit_jump"] - eta) < 0.01 * eta
-    assert abs(arc["mu_mean"]) < 0.02 * eta
+    assert arc.kind == "boundary" and abs(arc.t0 - 0.3) <= 2 * h and abs(arc.t1 - 0.7) <= 2 * h
+    assert abs(arc.entry_jump - eta) < 0.01 * eta and abs(arc.exit_jump - eta) < 0.01 * eta
+    assert abs(arc.mu_mean) < 0.02 * eta
+    from pmp_shoot.direct.detection import detect_structure
+
+    st = detect_structure(tr)          # the one structure type carries them
+    assert [c.to_dict() for c in st.constraints] == [wall.to_dict(), mixed.to_dict()]
+    assert "state constraint x1 <= l (order 2): boundary arc [0.3, 0.7]" in st.table()
 
 
 def test_touch_point_and_its_jump(problem):
@@ -304,26 +309,27 @@ def test_touch_point_and_its_jump(problem):
     from pmp_shoot.direct.junctions import constrained_structure
 
     tr = pmp_shoot.transcribe(problem, {"l": 0.2, "m": 10.0}, grid=1000)
-    (arc,) = constrained_structure(tr)[0]["arcs"]
-    assert arc["type"] == "touch" and abs(arc["t"] - 0.5) <= 1e-3 and abs(arc["jump"] - 9.6) < 1e-3 * 9.6
+    (arc,) = constrained_structure(tr)[0].arcs
+    assert arc.kind == "touch" and abs(arc.t0 - 0.5) <= 1e-3 and abs(arc.entry_jump - 9.6) < 1e-3 * 9.6
+    assert arc.to_dict() == {"type": "touch", "t": arc.t0, "jump": arc.entry_jump}
 
 
 def test_first_order_boundary_arc_multiplier():
     """x2 <= 1/2 in minimum time: on the arc lambda2 = 0, H = 0 gives lambda1 = 2 and lambda2' =
     -lambda1 + mu = 0 gives mu = 2; no jumps at first-order junctions entered with a bounded
     control (the windows' sums hold the density's share, 11 h mu = 0.05 at N = 1000)."""
-    from pmp_shoot.direct.junctions import constrained_structure, describe
+    from pmp_shoot.direct.junctions import constrained_structure
 
     v = Problem(name="velocity_limited_test", states=[x1, x2], controls=[Control(u, -1, 1)], dynamics=[x2, u],
                 lagrange=1, final_time=free, initial=[0, 0], final=[2, 0], state_constraints=[x2 <= 0.5])
     tr = pmp_shoot.transcribe(v, grid=1000)
     (c,) = constrained_structure(tr)
-    (arc,) = c["arcs"]
+    (arc,) = c.arcs
     h = tr.tf / tr.grid
-    assert c["signs_ok"] and c["order"] == 1
-    assert abs(arc["t_entry"] - 0.5) <= 2 * h and abs(arc["t_exit"] - 4.0) <= 2 * h
-    assert abs(arc["mu_mean"] - 2.0) < 0.01 and max(arc["entry_jump"], arc["exit_jump"]) < 0.1
-    assert "boundary arc" in describe([c])[0]
+    assert c.signs_ok and c.order == 1
+    assert abs(arc.t0 - 0.5) <= 2 * h and abs(arc.t1 - 4.0) <= 2 * h
+    assert abs(arc.mu_mean - 2.0) < 0.01 and max(arc.entry_jump, arc.exit_jump) < 0.1
+    assert c.describe().startswith("state constraint x2 <= 0.5 (order 1): boundary arc [")
 
 
 def test_mixed_constraint_arc_reaches_the_end(problem):
@@ -331,7 +337,7 @@ def test_mixed_constraint_arc_reaches_the_end(problem):
 
     tr = pmp_shoot.transcribe(problem, {"l": 0.3, "m": 2.5}, grid=500)
     wall, mixed = constrained_structure(tr)
-    assert wall["arcs"] == [] and mixed["signs_ok"]
-    (arc,) = mixed["arcs"]
-    assert arc["type"] == "boundary" and abs(arc["t_exit"] - 1.0) <= 2e-3 and arc["mu_mean"] > 0
-    assert "path_constraints" in tr.summary()
+    assert wall.arcs == [] and mixed.signs_ok
+    (arc,) = mixed.arcs
+    assert arc.kind == "boundary" and abs(arc.t1 - 1.0) <= 2e-3 and arc.mu_mean > 0 and arc.entry_jump is None
+    assert tr.summary()["path_constraints"] == [wall.to_dict(), mixed.to_dict()]

@@ -14,7 +14,6 @@ from typing import TextIO
 
 from ..direct.detection import detect_structure
 from ..direct.junctions import constrained_structure
-from ..direct.junctions import describe as describe_constrained
 from ..direct.transcription import DEFAULTS, Transcription
 from ..direct.transcription import solve as transcribe
 from ..errors import InputError
@@ -130,8 +129,9 @@ def print_transcription(tr: Transcription, st: Structure | None, out: TextIO | N
               + (" (0 for a free t_f)" if tr.tf_free else " (constant)"), file=out)
     if st is not None:
         print(st.table(), file=out)
-    for line in describe_constrained(constrained_structure(tr)):
-        print(line, file=out)
+    else:
+        for c in constrained_structure(tr):
+            print(c.describe(), file=out)
 
 
 def _verified(st: Structure | None) -> str:

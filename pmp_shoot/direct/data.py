@@ -144,7 +144,7 @@ class Transcription(Result):
             return {}
         from .junctions import constrained_structure
 
-        return {"path_constraints": constrained_structure(self)}
+        return {"path_constraints": [c.to_dict() for c in constrained_structure(self)]}
 
     def to_dict(self, structure: Mapping | None = None, arrays: bool = False, digits: int = 10,
                 switching: bool = True) -> dict[str, Any]:

@@ -51,6 +51,7 @@ from ..flow.flow import HamiltonianFlow
 from ..problem.derivation import derive
 from ..solution.structure import ControlArc, ControlStructure, Structure
 from .data import Transcription
+from .junctions import constrained_structure
 
 FlowSource = HamiltonianFlow | Callable[[], HamiltonianFlow] | None
 
@@ -291,6 +292,8 @@ def detect_structure(tr: Transcription, *, flow: FlowSource = None, bound_tol: f
     fails the feedback test (rms > ``feedback_tol``) is not an arc: its cells become switches (a
     discretized fast switching, or a short bang arc smeared over a deep interior run), so that
     the structure returned has only singular arcs that follow u_sing (the warm start's structure).
+    Where the problem has path constraints, ``constraints`` holds their boundary arcs and touch
+    points (`pmp_shoot.direct.junctions`).
     """
     pr = tr.problem
     d = derive(pr)
@@ -332,4 +335,4 @@ def detect_structure(tr: Transcription, *, flow: FlowSource = None, bound_tol: f
             controls.append(detect_smooth_control(edges, tr.controls[:, i], lo, hi, name=name, bound_tol=bound_tol,
                                                   times=times, saturation=saturation if flow is not None else None))
     return Structure(controls, float(tr.tf), source=f"transcription (N = {tr.grid}, {tr.control_scheme} controls)",
-                     grid=int(tr.grid))
+                     grid=int(tr.grid), constraints=constrained_structure(tr))

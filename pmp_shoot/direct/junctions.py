@@ -25,6 +25,7 @@ import numpy as np
 
 from ..problem.constraints import constraint_values
 from ..runs import runs
+from ..solution.structure import ConstrainedArc, ConstraintStructure
 
 if TYPE_CHECKING:
     from .data import Transcription
@@ -58,11 +59,10 @@ def _peak(w: np.ndarray, lo: int, hi: int, floor: float) -> int | None:
 
 
 def constrained_structure(tr: Transcription, *, tol: float = ACTIVE_TOL, band: float | None = None,
-                          min_cells: int = 3, window: int = 5) -> list[dict[str, Any]]:
-    """One entry per path constraint of ``tr``'s problem (module docstring): ``text``, ``kind``,
-    ``order``, ``arcs`` (each ``{"type": "boundary", "t_entry", "t_exit", "entry_jump",
-    "exit_jump", "mu_mean"}`` or ``{"type": "touch", "t", "jump"}``; for a mixed
-    constraint no jumps, its multiplier density on the arc), ``multiplier_min`` and ``signs_ok``.
+                          min_cells: int = 3, window: int = 5) -> list[ConstraintStructure]:
+    """One `ConstraintStructure` per path constraint of ``tr``'s problem (module docstring): its
+    boundary arcs and touch points (`ConstrainedArc`; a mixed constraint has no jumps), the
+    smallest multiplier and whether every multiplier has its sign.
 
     An arc is a maximal run of points with g >= -``band`` (default 100 h^2: the discrete solution
     sags off the boundary between junctions where mu = 0) holding a point with g >= -``tol``.  Its
@@ -101,38 +101,16 @@ def constrained_structure(tr: Transcription, *, tol: float = ACTIVE_TOL, band: f
                 b = _peak(w, mid + 1, b0, floor) if _peak(w, mid + 1, b0, floor) is not None else b
                 inner = slice(a + 2 * window + 1, b - 2 * window)
                 span = float(times[inner][-1] - times[inner][0]) + h if b - a > 4 * window + 2 else 0.0
-                arc = {"type": "boundary", "t_entry": float(times[a]), "t_exit": float(times[b]),
-                       "mu_mean": float(w[inner].sum()) / span if span > 0 else None}
+                arc = ConstrainedArc("boundary", float(times[a]), float(times[b]),
+                                     mu_mean=float(w[inner].sum()) / span if span > 0 else None)
                 if c.kind == "state":
-                    arc["entry_jump"] = float(w[max(a - window, 0):a + window + 1].sum())
-                    arc["exit_jump"] = float(w[b - window:min(b + window, len(w) - 1) + 1].sum())
+                    arc.entry_jump = float(w[max(a - window, 0):a + window + 1].sum())
+                    arc.exit_jump = float(w[b - window:min(b + window, len(w) - 1) + 1].sum())
             else:
                 k = a + int(np.argmax(g[a:b + 1]))
-                arc = {"type": "touch", "t": float(times[k]),
-                       "jump": float(w[max(a0 - window, 0):min(b0 + window, len(w) - 1) + 1].sum())}
+                arc = ConstrainedArc("touch", float(times[k]), float(times[k]),
+                                     entry_jump=float(w[max(a0 - window, 0):min(b0 + window, len(w) - 1) + 1].sum()))
             arcs.append(arc)
-        out.append({"text": c.text, "kind": c.kind, "order": c.order, "arcs": arcs,
-                    "multiplier_min": float(w.min()) if w.size else 0.0,
-                    "signs_ok": bool(w.size == 0 or w.min() >= -SIGN_TOL)})
+        out.append(ConstraintStructure(c.text, c.kind, c.order, arcs, float(w.min()) if w.size else 0.0,
+                                       bool(w.size == 0 or w.min() >= -SIGN_TOL)))
     return out
-
-
-def describe(structure: list[dict[str, Any]]) -> list[str]:
-    """Lines for the terminal: each constraint's boundary arcs and touch points."""
-    lines = []
-    for c in structure:
-        head = f"{c['kind']} constraint {c['text']}" + (f" (order {c['order']})" if c["kind"] == "state" else "")
-        if not c["arcs"]:
-            lines.append(f"{head}: inactive")
-            continue
-        parts = []
-        for a in c["arcs"]:
-            if a["type"] == "touch":
-                parts.append(f"touch point at t = {a['t']:.6g} (jump {a['jump']:.6g})")
-            else:
-                jumps = (f", jumps {a['entry_jump']:.6g} / {a['exit_jump']:.6g}" if "entry_jump" in a else "")
-                mu = "" if a["mu_mean"] is None else f", mean multiplier {a['mu_mean']:.4g}"
-                parts.append(f"boundary arc [{a['t_entry']:.6g}, {a['t_exit']:.6g}]{jumps}{mu}")
-        signs = "" if c["signs_ok"] else f"; a multiplier has the wrong sign ({c['multiplier_min']:.3g})"
-        lines.append(f"{head}: " + "; ".join(parts) + signs)
-    return lines

@@ -107,13 +107,72 @@ class ControlStructure:
 
 
 @dataclass
+class ConstrainedArc:
+    """Where one path constraint is active: a boundary arc [t0, t1] (``kind`` "boundary") or a
+    touch point t0 = t1 ("touch"), with the multiplier estimates of the direct-adjoining
+    conditions: the costate jumps eta >= 0 at the entry and the exit (a touch point's jump is
+    ``entry_jump``; None for a mixed constraint) and the mean of mu on the arc away from its
+    junctions (None where the arc is too short to tell)."""
+
+    kind: str
+    t0: float
+    t1: float
+    entry_jump: float | None = None
+    exit_jump: float | None = None
+    mu_mean: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.kind == "touch":
+            return {"type": "touch", "t": self.t0, "jump": self.entry_jump}
+        d: dict[str, Any] = {"type": "boundary", "t_entry": self.t0, "t_exit": self.t1, "mu_mean": self.mu_mean}
+        if self.entry_jump is not None:
+            d["entry_jump"], d["exit_jump"] = self.entry_jump, self.exit_jump
+        return d
+
+    def describe(self) -> str:
+        if self.kind == "touch":
+            return f"touch point at t = {self.t0:.6g} (jump {self.entry_jump:.6g})"
+        jumps = "" if self.entry_jump is None else f", jumps {self.entry_jump:.6g} / {self.exit_jump:.6g}"
+        mu = "" if self.mu_mean is None else f", mean multiplier {self.mu_mean:.4g}"
+        return f"boundary arc [{self.t0:.6g}, {self.t1:.6g}]{jumps}{mu}"
+
+
+@dataclass
+class ConstraintStructure:
+    """The active pieces of one path constraint (``text`` as stated, ``kind`` "state" or "mixed",
+    ``order`` q of a state constraint), the smallest multiplier and whether every one has the
+    sign the conditions require."""
+
+    text: str
+    kind: str
+    order: int
+    arcs: list[ConstrainedArc]
+    multiplier_min: float = 0.0
+    signs_ok: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"text": self.text, "kind": self.kind, "order": self.order, "arcs": [a.to_dict() for a in self.arcs],
+                "multiplier_min": self.multiplier_min, "signs_ok": self.signs_ok}
+
+    def describe(self) -> str:
+        head = f"{self.kind} constraint {self.text}" + (f" (order {self.order})" if self.kind == "state" else "")
+        if not self.arcs:
+            return f"{head}: inactive"
+        signs = "" if self.signs_ok else f"; a multiplier has the wrong sign ({self.multiplier_min:.3g})"
+        return f"{head}: " + "; ".join(a.describe() for a in self.arcs) + signs
+
+
+@dataclass
 class Structure:
-    """The structure of all controls of a solution (see the module docstring)."""
+    """The structure of all controls of a solution (see the module docstring), and where its
+    path constraints are active (``constraints``, one `ConstraintStructure` each; empty for a
+    problem without them)."""
 
     controls: list[ControlStructure]
     tf: float
     source: str = ""
     grid: int | None = None
+    constraints: list[ConstraintStructure] = field(default_factory=list)
 
     @property
     def bang_bang(self) -> bool:
@@ -225,6 +284,7 @@ class Structure:
                         extra += (f"  rms|u - u_sing| = {a.feedback_rms:.3f} half-widths"
                                   f" ({'singular' if ok else 'NOT the singular feedback'})")
                 lines.append(f"      {a.kind:<10} [{a.t0:11.6f}, {a.t1:11.6f}]  length {a.duration:9.6f}{extra}")
+        lines += [f"  {c.describe()}" for c in self.constraints]
         return "\n".join(lines)
 
     # -- JSON ------------------------------------------------------------------------------------
