@@ -341,3 +341,19 @@ def test_mixed_constraint_arc_reaches_the_end(problem):
     (arc,) = mixed.arcs
     assert arc.kind == "boundary" and abs(arc.t1 - 1.0) <= 2e-3 and arc.mu_mean > 0 and arc.entry_jump is None
     assert tr.summary()["path_constraints"] == [wall.to_dict(), mixed.to_dict()]
+
+
+def test_an_ill_posed_constraint_in_a_model_file_is_exit_2(tmp_path, capsys):
+    from pmp_shoot.cli import main
+
+    model = tmp_path / "bad.py"
+    model.write_text("import sympy as sp\nfrom pmp_shoot import Problem\n"
+                     "x1, x2, u = sp.symbols('x1 x2 u', real=True)\n"
+                     "PROBLEM = Problem(name='bad', states=[x1, x2], controls=[u], dynamics=[x2, u],\n"
+                     "    lagrange=u**2/2, final_time=1, initial=[0, 1], final=[0, -1],\n"
+                     "    state_constraints=[x2 <= 0.5])\n")          # x2(0) = 1 > 0.5
+    out = tmp_path / "e.json"
+    code = main(["solve", "--model", str(model), "--json", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "violated at the fixed initial point" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
