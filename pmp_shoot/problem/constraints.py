@@ -57,14 +57,19 @@ class PathConstraint:
         return f"{self.text} ({what}{': ' + self.message if self.message else ''})"
 
 
-def _split(item: Any, what: str) -> tuple[sp.Expr, str, str]:
-    """(g with g <= 0, the stated text, the message) of one item."""
+def with_message(item: Any, what: str) -> tuple[Any, str]:
+    """(relation, message) of a stated ``relation`` or ``(relation, "message")`` (parameter
+    conditions, path constraints); ProblemError naming ``what`` for any other tuple."""
     if isinstance(item, tuple):
         if len(item) != 2 or not isinstance(item[1], str):
             raise ProblemError(f"a {what} is a relation or (relation, message), got {item!r}")
-        rel, msg = item
-    else:
-        rel, msg = item, ""
+        return item[0], item[1]
+    return item, ""
+
+
+def _split(item: Any, what: str) -> tuple[sp.Expr, str, str]:
+    """(g with g <= 0, the stated text, the message) of one item."""
+    rel, msg = with_message(item, what)
     try:
         e = sp.sympify(rel)
     except (sp.SympifyError, TypeError) as exc:

@@ -36,7 +36,7 @@ import numpy as np
 import sympy as sp
 
 from ..errors import ProblemError
-from .constraints import PathConstraint, constraint_symbols, parse_constraints, violated_at_fixed_ends
+from .constraints import PathConstraint, constraint_symbols, parse_constraints, violated_at_fixed_ends, with_message
 from .laws import is_law_class, registered_law
 from .modeldata import ModelData
 
@@ -135,12 +135,7 @@ def _expr(value: Any, what: str) -> sp.Expr:
 
 
 def _condition(item: Any) -> tuple[sp.Basic, str]:
-    if isinstance(item, tuple):
-        if len(item) != 2 or not isinstance(item[1], str):
-            raise ProblemError(f"a parameter condition is a relation or (relation, message), got {item!r}")
-        rel, msg = item
-    else:
-        rel, msg = item, ""
+    rel, msg = with_message(item, "parameter condition")
     rel = sp.sympify(rel)
     if not isinstance(rel, (sp.core.relational.Relational, sp.logic.boolalg.Boolean)):
         raise ProblemError(f"a parameter condition must be a relation such as b > 0, got {item!r}")
