@@ -29,7 +29,6 @@ from .errors import InputError
 from .flow.flow import HamiltonianFlow
 from .paths import PathOptions, PathResult, ProblemFamily, follow
 from .paths.store import RunStore, run_path
-from .problem.constraints import require_no_path_constraints
 from .problem.statement import Problem
 from .singular.pipeline import SingularSolution
 from .solution.extremal import Extremal
@@ -79,7 +78,6 @@ def continuation(problem: Problem, parameter: str, extremal: Extremal, target: f
                  nodes: int = 5) -> PathResult:
     """Follow ``extremal`` (a converged Extremal of ``problem``) in ``parameter`` up to ``target``
     by the continuation engine; with ``out`` every point is written to a resumable run store."""
-    require_no_path_constraints(problem, "continuation")
     name = problem.canonical(parameter)
     start = float(extremal.parameters[name])
     family = ProblemFamily(problem, name, extremal.parameters, nodes=nodes)

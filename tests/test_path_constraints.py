@@ -21,7 +21,7 @@ import sympy as sp
 import pmp_shoot
 from pmp_shoot import Control, Problem, Status, free, t
 from pmp_shoot.analysis.constraints import VIOLATION_TOL
-from pmp_shoot.errors import ProblemError
+from pmp_shoot.errors import InputError, ProblemError
 
 x1, x2, u, l, m = sp.symbols("x1 x2 u l m", real=True)
 
@@ -357,3 +357,11 @@ def test_an_ill_posed_constraint_in_a_model_file_is_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "violated at the fixed initial point" in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_the_continuation_api_refuses_path_constraints(problem):
+    """The family of the engine refuses them (the API and the commands go through it)."""
+    from pmp_shoot.paths import ProblemFamily
+
+    with pytest.raises(InputError, match="continuation does not take state or mixed constraints yet"):
+        ProblemFamily(problem, "l")

@@ -35,6 +35,7 @@ from typing import Any
 from ..errors import InputError
 from ..io import JsonlStore, RunDirectory, fingerprint_digest, write_json, write_text
 from ..models import load_problem
+from ..problem.constraints import require_no_path_constraints
 from ..results import Result
 from .boundaries import SCHEMA as BOUNDARIES_SCHEMA
 from .boundaries import boundaries, table
@@ -109,6 +110,7 @@ class Atlas:
                  start_source: str = "", resume: bool = False, overwrite: bool = False) -> None:
         self.model = str(model)
         self.problem = load_problem(self.model)
+        require_no_path_constraints(self.problem, "the atlas")
         self.grid = Grid(tuple(type(a)(self.problem.canonical(a.name), a.values) for a in grid.axes), grid.split)
         self.fixed = {self.problem.canonical(k): float(v) for k, v in (fixed or {}).items()}
         clash = set(self.fixed) & set(self.grid.names)

@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..flow.flow import HamiltonianFlow
+from ..problem.constraints import require_no_path_constraints
 from ..problem.statement import Problem
 from ..shooting.formulations import MultipleShooting
 from ..shooting.newton import RESIDUAL_TOL, NewtonOptions, NewtonReport
@@ -67,6 +68,7 @@ class ProblemFamily:
             base = HamiltonianFlow(problem, values)
         self.base = base
         self.problem = base.problem
+        require_no_path_constraints(self.problem, "continuation")
         self.parameter = self.problem.canonical(parameter)
         self.fractions = (np.linspace(0.0, 1.0, int(nodes) + 1) if fractions is None
                           else np.asarray(fractions, float))
