@@ -26,7 +26,6 @@ theta on the singular arcs, the figure of a partial atlas), each written by a st
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
@@ -505,7 +504,7 @@ def measure_bases(verify_file: str) -> dict:
     import numpy as np
 
     from pmp_shoot.analysis import ArcProblem
-    from pmp_shoot.analysis.ssc import durations_to_times, projected_hessian
+    from pmp_shoot.analysis.ssc import durations_to_times, elimination_eigenvalues, projected_hessian
     from pmp_shoot.flow import HamiltonianFlow
     from pmp_shoot.models import load_problem
 
@@ -519,18 +518,7 @@ def measure_bases(verify_file: str) -> dict:
     D = durations_to_times(N)
 
     def elimination(H: np.ndarray, A: np.ndarray) -> list[float]:
-        r = A.shape[0]
-        mins = []
-        for basic in itertools.combinations(range(N), r):
-            AB = A[:, basic]
-            if np.linalg.cond(AB) > 1e10:
-                continue
-            free = [j for j in range(N) if j not in basic]
-            Z = np.zeros((N, N - r))
-            Z[list(basic)] = -np.linalg.solve(AB, A[:, free])
-            Z[free] = np.eye(N - r)
-            mins.append(float(np.linalg.eigvalsh(Z.T @ H @ Z)[0]))
-        return mins
+        return [e for _, e in elimination_eigenvalues(H, A)]
 
     def summary(mins: list[float]) -> dict:
         closest = min(mins, key=lambda e: abs(e - PAPER["ssc_min_eig"]))

@@ -236,3 +236,21 @@ def test_refusals():
     P = ArcProblem(flow, np.array([[1.0], [-1.0]]))
     assert not P.evaluate([1.0, -1.0], order=1).ok        # a negative duration is reported, not integrated
     assert math.isfinite(P.evaluate([1.0, 1.0], order=0).w_end[0])
+
+
+def test_elimination_bases_against_hand_computed_reduced_hessians():
+    """H = diag(1, 2, 3) on w0 + w1 + w2 = 0: eliminating w0, w1 or w2 gives the reduced Hessians
+    [[3, 1], [1, 4]], [[3, 2], [2, 5]], [[4, 3], [3, 5]] (by hand), smallest eigenvalues
+    (7 - sqrt 5)/2, 4 - sqrt 5, (9 - sqrt 37)/2: all positive (the inertia does not depend on
+    the basis), all different (the value does); a singular A_B is skipped."""
+    from pmp_shoot.analysis.ssc import elimination_eigenvalues, projected_hessian
+
+    H, A = np.diag([1.0, 2.0, 3.0]), np.array([[1.0, 1.0, 1.0]])
+    got = dict(elimination_eigenvalues(H, A))
+    want = {(0,): (7 - math.sqrt(5)) / 2, (1,): 4 - math.sqrt(5), (2,): (9 - math.sqrt(37)) / 2}
+    assert set(got) == set(want) and all(abs(got[k] - want[k]) < 1e-12 for k in want)
+    orth = np.linalg.eigvalsh(projected_hessian(H, A)[0])[0]
+    assert all(abs(orth - v) > 0.03 for v in want.values())      # orthonormal: 1.4226 (closest 1.4586)
+    indefinite = elimination_eigenvalues(np.diag([1.0, -5.0, 1.0]), A)
+    assert len(indefinite) == 3 and all(e < 0 for _, e in indefinite)
+    assert [b for b, _ in elimination_eigenvalues(H, np.array([[1.0, 0.0, 0.0]]))] == [(0,)]

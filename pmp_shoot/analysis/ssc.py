@@ -25,6 +25,7 @@ The whole verification of one extremal (what ``pmp-shoot verify`` runs) is
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -50,6 +51,34 @@ def projected_hessian(hessian: np.ndarray, jacobian: np.ndarray,
     Z = scipy.linalg.null_space(jacobian) if basis is None else np.asarray(basis, float)
     Hp = Z.T @ hessian @ Z
     return 0.5 * (Hp + Hp.T), Z
+
+
+def elimination_eigenvalues(hessian: np.ndarray, jacobian: np.ndarray, cond_max: float = 1e10
+                            ) -> list[tuple[tuple[int, ...], float]]:
+    """The smallest eigenvalue of the reduced Hessian Z^T H Z in every elimination basis of the
+    constraints A w = 0 (A = ``jacobian``, r x N of rank r): for each choice of r basic
+    variables B with A_B well conditioned (cond <= ``cond_max``), Z = [-A_B^{-1} A_F; I] in the
+    order of the variables (the free ones F as coordinates, as a textbook projection by
+    elimination does).  Returns ((basic indices), smallest eigenvalue) per basis.
+
+    The signs agree in every basis (Sylvester's law of inertia: positive definiteness on
+    ker A does not depend on the basis), the values do not -- the reason a published smallest
+    eigenvalue is only comparable with the basis it was computed in."""
+    H = np.asarray(hessian, float)
+    A = np.atleast_2d(np.asarray(jacobian, float))
+    r, N = A.shape
+    out = []
+    for basic in itertools.combinations(range(N), r):
+        AB = A[:, basic]
+        if np.linalg.cond(AB) > cond_max:
+            continue
+        free = [j for j in range(N) if j not in basic]
+        Z = np.zeros((N, N - r))
+        Z[list(basic)] = -np.linalg.solve(AB, A[:, free])
+        Z[free] = np.eye(N - r)
+        Hr = Z.T @ H @ Z
+        out.append((tuple(basic), float(np.linalg.eigvalsh(0.5 * (Hr + Hr.T))[0])))
+    return out
 
 
 @dataclass(kw_only=True)
