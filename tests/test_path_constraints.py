@@ -78,6 +78,9 @@ def test_a_constraint_violated_at_a_fixed_end_point_is_refused():
     q = bryson(state_constraints=[x2 >= -l])         # x2(1) = -1 < -l
     with pytest.raises(ProblemError, match="violated at the fixed final point"):
         q.parameter_values()
+    r = bryson(name="bryson_time_end_test", state_constraints=[x2 >= t - 1.5], mixed_constraints=[])
+    with pytest.raises(ProblemError, match=r"violated at the fixed final point \(g = 0.5\)"):
+        r.parameter_values()                         # t_f = 1: 1 - 1.5 - x2(1) = 0.5; at t = 0: -2.5
 
 
 def _unconstrained(tt):

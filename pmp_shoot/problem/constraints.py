@@ -141,25 +141,18 @@ def parse_constraints(state_items: Iterable[Any], mixed_items: Iterable[Any], *,
 
 
 def violated_at_fixed_ends(constraints: Sequence[PathConstraint], states: Sequence[sp.Symbol],
-                           ends: Mapping[str, Sequence[sp.Expr | None]], subs: Mapping[sp.Symbol, float],
-                           time: sp.Symbol, tf: float | None) -> str | None:
+                           initial: Sequence[sp.Expr | None], final: Sequence[sp.Expr | None],
+                           subs: Mapping[sp.Symbol, float], time: sp.Symbol, tf: float | None) -> str | None:
     """The one-line reason if a state constraint is violated (g > 0) at an end point where every
-    state it involves is fixed, at the parameter values ``subs``; else None."""
-    for c in constraints:
-        if c.kind != "state":
-            continue
-        for which, values in ends.items():
-            at = {s: v for s, v in zip(states, values) if v is not None}
-            if time in c.expr.free_symbols:
-                t_end = 0.0 if which == "initial" else tf
-                if t_end is None:
-                    continue
-                at = {**at, time: t_end}
-            if not c.expr.free_symbols - set(subs) <= set(at):
-                continue
-            value = c.expr.subs({**{k: v.subs(subs) for k, v in at.items() if isinstance(v, sp.Expr)},
-                                 **{k: v for k, v in at.items() if not isinstance(v, sp.Expr)}}).subs(subs)
-            if value.is_number and float(value) > 0:
+    symbol it involves is fixed (the states' boundary values, t = 0 and a fixed t_f), at the
+    parameter values ``subs``; else None."""
+    for which, values, t_end in (("initial", initial, 0.0), ("final", final, tf)):
+        at = {s: sp.sympify(v).subs(subs) for s, v in zip(states, values) if v is not None}
+        if t_end is not None:
+            at.setdefault(time, sp.Float(t_end))
+        for c in constraints:
+            value = c.expr.subs(subs).subs(at) if c.kind == "state" else None
+            if value is not None and value.is_number and float(value) > 0:
                 return f"the state constraint {c.text} is violated at the fixed {which} point (g = {float(value):.6g})"
     return None
 

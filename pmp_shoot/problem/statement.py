@@ -455,8 +455,7 @@ class Problem:
                 raise ProblemError(f"bounds of {c.name} must satisfy lower < upper, got [{lo[j]:g}, {hi[j]:g}]")
         if self.path_constraints:
             tf = None if self.final_time is None else float(self.final_time.subs(subs))
-            why = violated_at_fixed_ends(self.path_constraints, self.states,
-                                         {"initial": self.initial, "final": self.final}, subs, TIME, tf)
+            why = violated_at_fixed_ends(self.path_constraints, self.states, self.initial, self.final, subs, TIME, tf)
             if why:
                 raise ProblemError(f"{self.name}: {why}")
 
