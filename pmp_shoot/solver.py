@@ -425,6 +425,8 @@ def check_path_constraints(problem: Problem, out: Outcome) -> None:
         sol.converged, sol.reason = False, ("the path constraints are not checked on a regularized (bang-singular) "
                                             "solution yet")
     elif shot:
+        if sol.problem is None:
+            sol.problem = problem
         report = path_constraint_report(problem, sol)
         if record is not None:
             report["transcription"] = record
