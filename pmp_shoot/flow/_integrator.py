@@ -180,6 +180,24 @@ def _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, n
 
 
 @_njit(cache=True)
+def _event_order(roots, order):
+    """The indices of ``roots`` in increasing order, into ``order``: an insertion sort, stable,
+    NaN last -- what numpy's argsort gives for the few events of a step (numba's quicksort sorts
+    by insertion below 16 items), without compiling a general sort (1.3 s of every first compile)."""
+    n = roots.shape[0]
+    for i in range(n):
+        order[i] = i
+    for i in range(1, n):
+        k = order[i]
+        v = roots[k]
+        j = i
+        while j > 0 and (v < roots[order[j - 1]] or (_np.isnan(roots[order[j - 1]]) and not _np.isnan(v))):
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = k
+
+
+@_njit(cache=True)
 def _watched(e, mode, detect):
     """Is event e located (its control in standard mode and detected)?"""
     c = EVENT_CONTROL[e]
@@ -226,6 +244,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     fm = _np.empty(NY)
     fp = _np.empty(NY)
     roots = _np.empty(NE)
+    order = _np.empty(NE, _np.int64)
     last_ev = _np.full(NE, -_np.inf)
     ev_t = _np.empty(max_events)
     ev_i = _np.empty(max_events, dtype=_np.int64)
@@ -410,7 +429,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                 if -sim_tol * max(1.0, abs(ts)) <= tau <= sim_tol * max(1.0, abs(ts)):
                     roots[j] = xstar
         # group of simultaneous events, in the order of their located times
-        order = _np.argsort(roots)
+        _event_order(roots, order)
         ngroup += 1
         events_grad(z, p, gradev)
         for oi in range(NE):
