@@ -414,7 +414,8 @@ def check_path_constraints(problem: Problem, out: Outcome) -> None:
     sol = out.solution
     ws = out.warm_start
     tr = ws.transcription if ws is not None else None
-    found = constrained_structure(tr) if tr is not None and tr.feasible else []
+    found = ([] if tr is None or not tr.feasible else        # the warm start's structure holds them
+             ws.structure.constraints if ws.structure is not None else constrained_structure(tr))
     record = None if tr is None or not tr.feasible else {
         "grid": int(tr.grid), "status": tr.status, "cost": float(tr.cost), "tf": float(tr.tf),
         "constraint_violation": float(tr.constraint_violation),
