@@ -23,9 +23,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import StructureError
 from ..problem.constraints import constraint_values
 from ..runs import runs
-from ..solution.structure import ConstrainedArc, ConstraintStructure
+from ..solution.structure import ConstrainedArc, ConstraintStructure, Structure
 
 if TYPE_CHECKING:
     from .data import Transcription
@@ -114,3 +115,57 @@ def constrained_structure(tr: Transcription, *, tol: float = ACTIVE_TOL, band: f
         out.append(ConstraintStructure(c.text, c.kind, c.order, arcs, float(w.min()) if w.size else 0.0,
                                        bool(w.size == 0 or w.min() >= -SIGN_TOL)))
     return out
+
+
+def constrained_plan(st: Structure, problem: Any, h: float) -> tuple[list[dict], list[float]]:
+    """The arc sequence of constrained-arc shooting (`pmp_shoot.shooting.constrained`) that a
+    transcription's structure shows, and its arc end times: the boundary arcs and touch points of
+    ``st.constraints``, the free arcs between them cut where a bang control switches (switches
+    within 3 ``h`` of a junction are the junction's own), each control's kind on a free arc read at
+    its middle (bang+ / bang-, else free).  StructureError if no constraint is active."""
+    names = problem.control_names
+    texts = [c.text for c in problem.path_constraints]
+    marks: list[tuple[float, float, str, int]] = []        # (t0, t1, "boundary" | "touch", constraint)
+    for cs in st.constraints:
+        k = texts.index(cs.text)
+        for a in cs.arcs:
+            marks.append((float(a.t0), float(a.t1), a.kind, k))
+    if not marks:
+        raise StructureError("no path constraint is active in the transcription")
+    marks.sort()
+    tf = float(st.tf)
+    junction_times = [t for m in marks for t in ((m[0],) if m[2] == "touch" else (m[0], m[1]))]
+    switches = sorted(t for c in st.controls for t in c.switching_times
+                      if all(abs(t - s) > 3 * h for s in junction_times)
+                      and not any(m[2] == "boundary" and m[0] < t < m[1] for m in marks))
+
+    def kinds_at(t: float) -> dict:
+        out = {}
+        for name, c in zip(names, st.controls):
+            arc = next((a for a in c.arcs if a.t0 <= t <= a.t1), None)
+            out[name] = arc.kind if arc is not None and arc.kind in ("bang+", "bang-") else "free"
+        return out
+
+    items: list[dict] = []
+    times: list[float] = []
+    t = 0.0
+    cuts = sorted([(s, "switch", -1) for s in switches] + [(m[0], m[2], m[3]) for m in marks])
+    ends = {m[0]: m[1] for m in marks if m[2] == "boundary"}
+    for when, what, k in cuts + [(tf, "end", -1)]:
+        if when > t:
+            kinds = kinds_at(0.5 * (t + when))
+            if items and items[-1] == kinds:        # a switch that changes nothing: one arc
+                times[-1] = when
+            else:
+                items.append(kinds)
+                times.append(when)
+        if what == "touch":
+            items.append({"touch": k})
+            t = when
+        elif what == "boundary":
+            items.append({"boundary": k, **{n: "free" for n in names}})
+            times.append(ends[when])
+            t = ends[when]
+        else:
+            t = when
+    return items, times

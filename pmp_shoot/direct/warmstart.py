@@ -43,6 +43,7 @@ from ..problem.statement import Problem
 from ..results import Result, route_record
 from ..shooting.arcspec import specs_from_structure
 from ..shooting.bangsingular import BangSingularShooting
+from ..shooting.constrained import ConstrainedShooting
 from ..shooting.formulations import MultipleShooting
 from ..shooting.newton import RESIDUAL_TOL, NewtonOptions
 from ..shooting.solve import SHOOTING, refine_structure, shoot, solve_formulation
@@ -50,6 +51,7 @@ from ..solution.extremal import Extremal
 from ..solution.structure import Structure
 from .data import InitialGuess, Transcription
 from .detection import detect_structure
+from .junctions import constrained_plan
 from .transcription import DEFAULTS
 from .transcription import solve as transcribe
 
@@ -134,6 +136,38 @@ def shoot_arc_structure(flow: HamiltonianFlow, tr: Transcription, st: Structure,
     T = np.concatenate([[0.0], sh.times(report.z)])
     ext.extra["arc_structure"] = [{"t0": float(T[k]), "t1": float(T[k + 1]), "kinds": dict(zip(st.names, arc.kinds))}
                                   for k, arc in enumerate(specs)]
+    return ext
+
+
+#: damped Newton for the square constrained-arc systems (least squares as fallback)
+CONSTRAINED = NewtonOptions(tol=RESIDUAL_TOL, max_iter=40, globalization="line-search", armijo=1e-4, max_halvings=10,
+                            fallback=True, polish=6, max_nfev=300)
+
+
+def shoot_constrained(flow: HamiltonianFlow, tr: Transcription, st: Structure,
+                      options: NewtonOptions = CONSTRAINED) -> Extremal:
+    """Constrained-arc shooting (`pmp_shoot.shooting.constrained`) of the boundary arcs and touch
+    points the transcription shows (`pmp_shoot.direct.junctions.constrained_plan`): lambda(0),
+    the junction times and the node values from the transcription (the costate just before an
+    entry or a touch point, just after an exit: the two conventions agree off the boundary), the
+    jump multipliers from 0."""
+    items, times = constrained_plan(st, flow.problem, tr.h)
+    sh = ConstrainedShooting(flow, items)
+    nu = tr.nu if np.size(tr.nu) == sh.layout.multipliers else None
+    side = {}
+    for jc in sh.junctions:
+        side[jc.time] = -1.0 if jc.kind in ("entry", "touch") else 1.0
+    T = np.concatenate([[0.0], times])
+    nodes_at = []
+    for k, a in enumerate(sh.arcs):
+        for s in range(a.nodes):
+            if k == 0 and s == 0:
+                continue
+            t = T[k] + s / a.nodes * (T[k + 1] - T[k])
+            nodes_at.append(t + (2.0 * tr.h * side.get(k, 0.0) if s == 0 else 0.0))
+    z0 = sh.vector(np.concatenate([tr.states[0], tr.costates[0]]), times, nu, node_values(tr, nodes_at))
+    ext, report = solve_formulation(sh, z0, options, method="constrained-arc")
+    ext.extra["constrained_arcs"] = sh.record(report.z)
     return ext
 
 
@@ -245,6 +279,9 @@ def warm_start(problem: Problem, values: Mapping[str, float] | None = None, *,
             best = ext
         return bool(ext.converged)
 
+    if st.constraints and any(c.arcs for c in st.constraints):
+        if keep(attempt("constrained-arc shooting", lambda: shoot_constrained(fl, tr, st))):
+            return done(best, "")
     if st.singular_count():
         high = [c.name for j, c in enumerate(st.controls) if c.singular_arcs and fl.singular_order(j) >= 2]
         if high:

@@ -162,6 +162,9 @@ class HamiltonianFlow:
         self._all = np.ones(self.m, dtype=np.bool_)
         self._no_times = np.empty(0)
         self._modes: dict[tuple, np.ndarray] = {}
+        self._options = {"rtol": self.rtol, "atol": self.atol, "hmax": self.hmax, "max_events": self.max_events,
+                         "sim_tol": self.sim_tol, "nsamp": self.nsamp}
+        self._boundary: dict[int, HamiltonianFlow] = {}
 
     @property
     def derivation(self) -> Derivation:
@@ -228,7 +231,40 @@ class HamiltonianFlow:
         for k, v in parameters.items():
             merged[self.problem.canonical(k)] = v
         other._set_values(self.problem.parameter_values(merged), self.eps if eps is None else eps)
+        other._boundary = {k: f.with_parameters(other.values) for k, f in self._boundary.items()}
         return other
+
+    # -- boundary arcs of path constraints ---------------------------------------------------------
+    def boundary_arc(self, index: int) -> Any:
+        """The derived boundary arc of path constraint ``index`` (`pmp_shoot.problem.boundary`)."""
+        from ..problem.boundary import boundary_arc
+
+        return boundary_arc(self.problem, int(index))
+
+    def boundary_flow(self, index: int) -> HamiltonianFlow:
+        """The flow on a boundary arc of path constraint ``index``: the compiled flow of its
+        closed-loop problem, at these parameter values and options (built once per flow)."""
+        fl = self._boundary.get(int(index))
+        if fl is None:
+            fl = HamiltonianFlow(self.boundary_arc(index).closed_loop, self.values, **self._options)
+            self._boundary[int(index)] = fl
+        return fl
+
+    def boundary_events(self, index: int) -> np.ndarray:
+        """The events of this flow that the boundary arc's flow of path constraint ``index`` has, in
+        its order (those of the controls the constraint does not determine): the closed-loop
+        flow's branch signs are ``sigma[boundary_events(index)]``."""
+        j = self.boundary_arc(index).control
+        keep = np.array([e for e in range(self.ne) if self.event_control[e] != j], dtype=np.int64)
+        other = self.boundary_flow(index)
+        if keep.size != other.ne or any(self.event_kind[e] != k for e, k in zip(keep, other.event_kind)):
+            raise ProblemError(f"{self.problem.name}: the events on the boundary arc of "
+                               f"{self.boundary_arc(index).constraint.text} do not match the problem's")
+        return keep
+
+    def for_arc(self, boundary: int | None) -> HamiltonianFlow:
+        """This flow (``boundary`` None) or the flow on a boundary arc of that path constraint."""
+        return self if boundary is None else self.boundary_flow(boundary)
 
     def with_eps(self, eps: float) -> HamiltonianFlow:
         """The same flow with the regularization parameter ``eps`` (> 0)."""

@@ -45,6 +45,9 @@ class ArcMode:
     mode: tuple[int, ...] | None = None
     sigma0: tuple[int, ...] | None = None
     detect: tuple[bool, ...] | None = None
+    #: the path constraint whose boundary arc the piece runs on (its closed-loop flow,
+    #: `HamiltonianFlow.for_arc`); None: the problem's own flow
+    boundary: int | None = None
 
 
 #: a condition at the end of a piece: (y, arc mode before, arc mode after) -> (values, gradients)
@@ -59,6 +62,20 @@ class Condition:
     labels: tuple[str, ...]
 
 
+#: a jump at the start of a piece: (node value, multipliers) -> (y, dy/dnode, dy/dmultipliers)
+JumpFn = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclass(frozen=True)
+class Jump:
+    """y(t+) = function(y(t-), pi) at the start of a piece that starts at a node: the costate jump
+    at a junction, ``pi`` the unknowns ``columns`` of the jump block (`Layout.jump_slice`)."""
+
+    function: JumpFn
+    start: int
+    count: int
+
+
 @dataclass
 class Piece:
     """One integration of the flow (see the module docstring)."""
@@ -68,21 +85,29 @@ class Piece:
     offset: float = 0.0
     node: int | None = None            # index of the node unknown starting it (None: chained)
     conditions: tuple[Condition, ...] = ()
+    jump: Jump | None = None           # applied to the node value (a piece with a node only)
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Sizes of the unknown blocks: initial (n), times (T), multipliers (r), nodes (K of ny)."""
+    """Sizes of the unknown blocks: initial (n), times (T), multipliers (r), nodes (K of ny), then
+    the junctions' jump multipliers (J)."""
 
     n: int
     times: int
     multipliers: int
     nodes: int
     ny: int
+    jumps: int = 0
 
     @property
     def size(self) -> int:
-        return self.n + self.times + self.multipliers + self.nodes * self.ny
+        return self.n + self.times + self.multipliers + self.nodes * self.ny + self.jumps
+
+    def jump_slice(self, start: int = 0, count: int | None = None) -> slice:
+        """Columns of the jump multipliers start .. start + count (all by default)."""
+        c = self.n + self.times + self.multipliers + self.nodes * self.ny + start
+        return slice(c, c + (self.jumps - start if count is None else count))
 
     @property
     def times_slice(self) -> slice:
@@ -176,19 +201,25 @@ class Assembly:
                 sl = L.node_slice(pc.node)
                 y = z[sl].copy()
                 cols = sl
+                if pc.jump is not None:
+                    js = L.jump_slice(pc.jump.start, pc.jump.count)
+                    y, dy_node, dy_pi = pc.jump.function(y, z[js])
+                    cols = np.r_[np.arange(sl.start, sl.stop), np.arange(js.start, js.stop)]
                 if jacobian:
-                    phi = np.eye(ny)
+                    phi = np.eye(ny) if pc.jump is None else np.hstack([dy_node, dy_pi])
                     Ytau = np.zeros((ny, L.times))
                     tau_live = False
             duration = float(pc.offset + (pc.coeffs @ tau if L.times else 0.0))
             if not duration >= 0.0:
                 raise ShootingError(f"piece {k + 1} has a negative duration ({duration:.3g})")
             a = pc.arc
+            pf = fl.for_arc(a.boundary)
             if jacobian:
+                nl = phi.shape[1]
                 phi0 = np.hstack([phi, Ytau]) if tau_live else phi
-                r = fl(y, 0.0, duration, jacobian=phi0, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
+                r = pf(y, 0.0, duration, jacobian=phi0, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
             else:
-                r = fl(y, 0.0, duration, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
+                r = pf(y, 0.0, duration, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
             if not r.converged:
                 raise ShootingError(f"integration of piece {k + 1}/{len(pieces)} failed: {r.reason}")
             if k == 0:
@@ -199,11 +230,10 @@ class Assembly:
                 ev.durations.append(duration)
             y = r.y
             if jacobian:
-                nl = cols.stop - cols.start
                 phi = r.jacobian[:, :nl]
                 Ytau = r.jacobian[:, nl:] if tau_live else np.zeros((ny, L.times))
                 if L.times and pc.coeffs.any():
-                    F_end = fl.field(y, sigma=r.sigma_end, mode=a.mode)
+                    F_end = pf.field(y, sigma=r.sigma_end, mode=a.mode)
                     Ytau = Ytau + np.outer(F_end, pc.coeffs)
                     tau_live = True
             nxt = pieces[k + 1] if k + 1 < len(pieces) else None
@@ -239,7 +269,7 @@ class Assembly:
         if self.tf_free:
             y0 = y_start
             a = pieces[0].arc
-            pt = fl.point(y0, sigma=first_sigma, mode=a.mode)
+            pt = fl.for_arc(a.boundary).point(y0, sigma=first_sigma, mode=a.mode)
             res[row] = pt["H"]
             if jacobian:
                 f = pt["f"]

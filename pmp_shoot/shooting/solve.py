@@ -63,8 +63,11 @@ def extremal_of(shoot: Formulation, z: np.ndarray, report: NewtonReport, *, meth
     if len(nu):
         extra["multipliers"] = [float(v) for v in nu]
     if any(s.arc.mode is not None for s in segments):
+        constrained = any(s.arc.boundary is not None for s in segments)
         extra["segments"] = [{"t0": s.t0, "t1": s.t1, "y0": [float(v) for v in s.y0],
-                              "mode": list(s.arc.mode) if s.arc.mode is not None else None}
+                              "mode": list(s.arc.mode) if s.arc.mode is not None else None,
+                              **({"sigma0": [int(v) for v in s.arc.sigma0], "detect": [bool(v) for v in s.arc.detect],
+                                  "boundary": s.arc.boundary} if constrained else {})}
                              for s in segments]
     y0 = shoot.initial_point(z)
     return Extremal(

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -74,7 +75,10 @@ def trajectory(flow: HamiltonianFlow, segments: Sequence, npoints: int = 2001) -
         seg_of[mask] = k
         te = np.clip(t[mask] - ta, 0.0, tb - ta)
         a = sg.arc
-        res = flow(sg.y0, 0.0, tb - ta, t_eval=te, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
+        b = boundary_of(a)
+        res = flow.for_arc(b)(sg.y0, 0.0, tb - ta, t_eval=te, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
+        if b is not None:       # the boundary arc's flow: its branch signs and events in this flow's numbering
+            res = _in_problem_events(flow, b, res, sigma_prev)
         Y[mask] = res.y_eval
         if sigma_start is None:
             sigma_start = res.sigma_start
@@ -94,10 +98,28 @@ def trajectory(flow: HamiltonianFlow, segments: Sequence, npoints: int = 2001) -
             ok, msg = False, f"segment {k + 1}: {res.reason}"
             break
         end = res.y
-        if k < last:
-            defect = max(defect, float(np.max(np.abs(res.y - segments[k + 1].y0))))
+        if k < last:     # against the value before a junction's costate jump, where there is one
+            nxt = segments[k + 1]
+            before = getattr(nxt, "y_before", None)
+            defect = max(defect, float(np.max(np.abs(res.y - (nxt.y0 if before is None else before)))))
     return Trajectory(ok, msg, t, Y, merge_simultaneous(switches, tf), np.asarray(sigma_start), end, defect,
                       seg_of, sigmas)
+
+
+def _in_problem_events(flow: HamiltonianFlow, boundary: int, res, sigma_prev: np.ndarray | None):
+    """The result of a boundary arc's flow with its branch signs and switches renumbered as this
+    flow's events (the determined control's events keep their signs from before the arc)."""
+    keep = flow.boundary_events(boundary)
+    base = np.zeros(flow.ne, dtype=np.int64) if sigma_prev is None else np.asarray(sigma_prev, dtype=np.int64)
+
+    def expand(sig: np.ndarray) -> np.ndarray:
+        out = base.copy()
+        out[keep] = sig
+        return out
+
+    return SimpleNamespace(y=res.y, y_eval=res.y_eval, converged=res.converged, reason=res.reason,
+                           sigma_start=expand(res.sigma_start), sigma_end=expand(res.sigma_end),
+                           switches=[sw._replace(event=int(keep[sw.event])) for sw in res.switches])
 
 
 def merge_simultaneous(switches: list[Switch], tf: float, tol: float = MERGE_TOL) -> list[Switch]:
@@ -128,20 +150,34 @@ def merge_simultaneous(switches: list[Switch], tf: float, tol: float = MERGE_TOL
     return out
 
 
-def _kinds(flow: HamiltonianFlow, sigma: np.ndarray, mode: Sequence[int] | None) -> tuple[list, list[str]]:
-    """Per control: its constant value (None if it varies) and its kind, on a branch sigma."""
+def boundary_of(arc: object) -> int | None:
+    """The path constraint whose boundary arc a segment runs on (None: off the boundary)."""
+    return getattr(arc, "boundary", None)
+
+
+def _kinds(flow: HamiltonianFlow, sigma: np.ndarray, mode: Sequence[int] | None,
+           boundary: int | None = None) -> tuple[list, list[str]]:
+    """Per control: its constant value (None if it varies) and its kind, on a branch sigma (on a
+    boundary arc the control it determines is "boundary", the others by the arc's flow)."""
     u: list[float | None] = []
     kinds: list[str] = []
+    determined = None if boundary is None else flow.boundary_arc(boundary).control
+    fl = flow.for_arc(boundary)
+    if boundary is not None:
+        sigma = np.asarray(sigma)[flow.boundary_events(boundary)]
     for j in range(len(flow.law_kinds)):
         md = 0 if mode is None else int(mode[j])
-        if md == MODE_SINGULAR:
+        if j == determined:
+            u.append(None)
+            kinds.append("boundary")
+        elif md == MODE_SINGULAR:
             u.append(None)
             kinds.append("singular")
         elif md == MODE_REGULARIZED:
             u.append(None)
             kinds.append("smooth")
         else:
-            value, arc = flow.branch(j, sigma)
+            value, arc = fl.branch(j, sigma)
             u.append(value)
             kinds.append(arc)
     return u, kinds
@@ -156,7 +192,7 @@ def arcs_of(flow: HamiltonianFlow, tr: Trajectory, segments: Sequence) -> list[A
     for sw in tr.switches:
         cuts.append((sw.t, "event", sw))
     for k, sg in enumerate(segments[1:], start=1):
-        if sg.arc.mode != segments[k - 1].arc.mode:
+        if (sg.arc.mode, boundary_of(sg.arc)) != (segments[k - 1].arc.mode, boundary_of(segments[k - 1].arc)):
             cuts.append((float(sg.t0), "mode", k))
     cuts.sort(key=lambda c: c[0])
     arcs: list[Arc] = []
@@ -165,7 +201,7 @@ def arcs_of(flow: HamiltonianFlow, tr: Trajectory, segments: Sequence) -> list[A
     i = 0
     while True:
         t_next = cuts[i][0] if i < len(cuts) else tf
-        u, kinds = _kinds(flow, sigma, segments[seg].arc.mode)
+        u, kinds = _kinds(flow, sigma, segments[seg].arc.mode, boundary_of(segments[seg].arc))
         if t_next > t_prev or not arcs:
             arcs.append(Arc(t_prev, t_next, u, dict(zip(names, kinds))))
         if i >= len(cuts):
@@ -210,13 +246,14 @@ def quadrature_cost(flow: HamiltonianFlow, segments: Sequence, tr: Trajectory, p
         tq = np.concatenate(nodes) if nodes else np.empty(0)
         wq = np.concatenate(weights) if weights else np.empty(0)
         a = sg.arc
+        fl = flow.for_arc(boundary_of(a))
         order = np.argsort(tq)
-        r = flow(sg.y0, 0.0, tb - ta, t_eval=tq[order] - ta, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
+        r = fl(sg.y0, 0.0, tb - ta, t_eval=tq[order] - ta, sigma0=a.sigma0, mode=a.mode, detect=a.detect)
         if not r.converged:
             return math.nan
         # the branch at each node: from the events of this segment
         S = r.branches_at(tq[order] - ta)
-        g = flow.grid(r.y_eval, S, a.mode)
+        g = fl.grid(r.y_eval, S, a.mode)
         total += float(np.dot(wq[order], g["L"]))
     return total
 
@@ -241,12 +278,15 @@ def measure(flow: HamiltonianFlow, segments: Sequence, nu: np.ndarray | None = N
         rows = seg == k
         if not np.any(rows):
             continue
-        g = flow.grid(Y[rows], S[rows], sg.arc.mode)
+        b = boundary_of(sg.arc)
+        fl = flow.for_arc(b)
+        g = fl.grid(Y[rows], S[rows] if b is None else S[rows][:, flow.boundary_events(b)], sg.arc.mode)
         H[rows] = g["H"]
         mode = sg.arc.mode
-        V = flow.maximum_violation(Y[rows], g["u"])
+        V = fl.maximum_violation(Y[rows], g["u"])
+        determined = None if boundary_of(sg.arc) is None else flow.boundary_arc(boundary_of(sg.arc)).control
         for j, law_kind in enumerate(flow.law_kinds):
-            if mode is not None and mode[j] != 0:
+            if (mode is not None and mode[j] != 0) or j == determined:
                 continue
             v = V[:, j]
             if law_kind == "bang":      # interior values of a bang control: a singular arc, not tested here

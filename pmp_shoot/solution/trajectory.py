@@ -55,6 +55,7 @@ class SegmentMode:
     mode: tuple[int, ...] | None = None
     sigma0: tuple[int, ...] | None = None
     detect: tuple[bool, ...] | None = None
+    boundary: int | None = None      # the path constraint of a boundary arc (its closed-loop flow)
 
 
 @dataclass(frozen=True)
@@ -97,8 +98,14 @@ def _segment_mode(ext: Any, flow: HamiltonianFlow, rec: Mapping[str, Any], t0: f
         raise InputError(f"malformed segment modes in the extremal: {mode!r}") from None
     if len(mode) != flow.m:
         raise InputError(f"a recorded segment has {len(mode)} control modes, the problem has {flow.m} controls")
+    boundary = rec.get("boundary")
+    if boundary is not None:
+        cons = getattr(flow.problem, "path_constraints", ())
+        if not (isinstance(boundary, int) and not isinstance(boundary, bool) and 0 <= boundary < len(cons)):
+            raise InputError(f"a recorded segment is on the boundary of path constraint {boundary!r}; the problem "
+                             f"has {len(cons)}")
     if rec.get("sigma0") is not None and rec.get("detect") is not None:
-        return SegmentMode(mode, tuple(int(s) for s in rec["sigma0"]), tuple(bool(d) for d in rec["detect"]))
+        return SegmentMode(mode, tuple(int(s) for s in rec["sigma0"]), tuple(bool(d) for d in rec["detect"]), boundary)
     tol = 1e-9 * max(1.0, float(ext.tf))
     arc = _arc_at(ext, t0, tol)
     names = flow.problem.control_names
@@ -162,6 +169,7 @@ class _Piece:
         self.t0, self.t1 = float(seg.t0), float(seg.t1)
         self.mode = seg.arc.mode
         a = seg.arc
+        self.flow = flow = flow.for_arc(a.boundary)
         dur = self.t1 - self.t0
         if not dur >= 0:
             raise InputError(f"a segment of the extremal ends before it starts ([{self.t0:g}, {self.t1:g}])")
@@ -330,7 +338,7 @@ class DenseTrajectory:
                 continue
             tau = np.clip(flat[rows] - p.t0, 0.0, p.t1 - p.t0)
             Y[rows] = p.y(tau)
-            g = self.flow.grid(Y[rows], p.branches(tau), p.mode)
+            g = p.flow.grid(Y[rows], p.branches(tau), p.mode)
             U[rows], PHI[rows] = g["u"], g["phi"]
         return {"y": Y.reshape(shape + (2 * self.n,)), "u": U.reshape(shape + (self.m,)),
                 "phi": PHI.reshape(shape + (self.m,))}

@@ -1,0 +1,496 @@
+"""Shooting a prescribed sequence of free arcs, boundary arcs and touch points, on THE assembly.
+
+The sequence (`parse_constrained`) is arcs k = 1..K on [t_{k-1}, t_k] (t_0 = 0, t_K = t_f):
+
+- a **free arc**: every control by its kind, as in bang-singular shooting (``bang+`` /
+  ``bang-``: at a bound, no event located; ``free``: its law, events located);
+- a **boundary arc** of path constraint c: the flow of its closed-loop problem
+  (`pmp_shoot.problem.boundary`: the control it determines is u_b(x), the costate that of the
+  indirect form), the other controls by their kinds;
+
+and between two free arcs optionally a **touch point** of a state constraint of order >= 2.
+Every junction time is a node (its value the state-costate *before* any jump); each arc may be
+cut into more segments.
+
+Unknowns: the initial ones, the junction times t_1..t_{K-1} (and t_f when free), nu, the node
+values, then the jump multipliers pi (q at the entry of a boundary arc of order q, one at a touch
+point; none for a mixed constraint).  Equations: THE assembly's rows (continuity, with the jump
+y(t+) = y(t-) + (0, sum_k pi_k grad g^(k)) at the start of the piece after the junction;
+terminal; H(0) = 0 for a free t_f), then on the junction nodes (`pmp_shoot.problem.boundary`):
+
+- entry of a boundary arc: the tangency conditions g^(k)(x) = 0, k < q, and H continuous in its
+  regular form: phi_j = 0 where the determined control u_j is a bang control, w_j(y) - u_b(x) = 0
+  where it is smooth (w_j its unconstrained maximizer), evaluated before the jump;
+- exit: H continuous in the same form, after the arc;
+- touch point: g = g' = 0;
+- a bang control changing between two free arcs: its switching function 0.
+
+Counting: an entry adds a time, q jumps and q + 1 equations; an exit a time and an equation; a
+touch point a time, a jump and two equations: the system stays square.  The Jacobian is exact:
+the variational equations of both flows, the jumps' derivatives (the Hessians of g^(k) in the
+node's state columns), the junction rows' generated gradients.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from ..errors import InputError, ShootingError, StructureError
+from ..flow.flow import HamiltonianFlow
+from ..problem.codegen import MODE_STANDARD
+from .arcspec import parse_arc
+from .assembly import ArcMode, Assembly, Jump, Layout, Piece
+from .formulations import Formulation, Segment
+
+
+@dataclass(frozen=True)
+class PrescribedArc:
+    """One prescribed arc: the kinds of the controls (problem order; on a boundary arc the
+    determined control's entry is ignored), the boundary's path-constraint index (None: a free
+    arc), the touch point's path-constraint index at its *start* (None: none), its segments."""
+
+    kinds: tuple[str, ...]
+    boundary: int | None = None
+    touch: int | None = None
+    nodes: int = 1
+
+
+@dataclass(frozen=True)
+class Junction:
+    """The equations at t_k (1-based ``time``) between arcs k and k + 1."""
+
+    time: int
+    kind: str                   # "entry" | "exit" | "touch" | "switch"
+    index: int                  # path constraint (entry, exit, touch) or control (switch)
+    rows: int
+    jumps: int
+
+    def label(self, problem: Any) -> str:
+        if self.kind == "switch":
+            return f"t{self.time}: phi_{problem.control_names[self.index]} = 0 (switch)"
+        return f"t{self.time}: {self.kind} of {problem.path_constraints[self.index].text}"
+
+
+def _constraint_index(problem: Any, ref: Any) -> int:
+    cons = problem.path_constraints
+    if isinstance(ref, (int, np.integer)) and not isinstance(ref, bool):
+        if 0 <= int(ref) < len(cons):
+            return int(ref)
+    elif isinstance(ref, str):
+        for k, c in enumerate(cons):
+            if ref.replace(" ", "") in (c.text.replace(" ", ""), str(k + 1)):
+                return k
+    raise StructureError(f"no path constraint {ref!r} in {problem.name} (its constraints: "
+                         f"{', '.join(c.text for c in cons) or 'none'})")
+
+
+def parse_constrained(problem: Any, items: Sequence[Any]) -> list[PrescribedArc]:
+    """A validated arc sequence from items: an arc spec of `pmp_shoot.shooting.arcspec.parse_arc`
+    (a free arc), ``{"boundary": c, ...}`` (a boundary arc of constraint c: its index or its text,
+    the other controls' kinds optional), or ``{"touch": c}`` between two free arcs."""
+    out: list[PrescribedArc] = []
+    touch: int | None = None
+    for item in items:
+        if isinstance(item, PrescribedArc):
+            out.append(item)
+            continue
+        d = dict(item) if isinstance(item, Mapping) else None
+        if d is not None and "touch" in d:
+            if touch is not None or not out or out[-1].boundary is not None:
+                raise StructureError("a touch point stands between two free arcs")
+            touch = _constraint_index(problem, d["touch"])
+            c = problem.path_constraints[touch]
+            if c.kind != "state" or c.order < 2:
+                raise StructureError(f"a touch point needs a state constraint of order >= 2 ({c.text} is "
+                                     f"{'mixed' if c.kind != 'state' else 'of order 1'}: it enters and leaves by arcs)")
+            continue
+        boundary = None
+        if d is not None and "boundary" in d:
+            boundary = _constraint_index(problem, d.pop("boundary"))
+            if touch is not None:
+                raise StructureError("a touch point stands between two free arcs")
+        spec = parse_arc(problem, d if d is not None else item)
+        out.append(PrescribedArc(spec.kinds, boundary, touch, spec.nodes))
+        touch = None
+    if touch is not None:
+        raise StructureError("a touch point stands between two free arcs")
+    if not out:
+        raise StructureError("empty arc sequence")
+    for k in range(1, len(out)):
+        a, b = out[k - 1], out[k]
+        if a.boundary is not None and b.boundary is not None:
+            raise StructureError(f"arcs {k} and {k + 1}: two boundary arcs in a row are not supported")
+        if a.boundary is None and b.boundary is None and b.touch is None and a.kinds == b.kinds:
+            raise StructureError(f"arcs {k} and {k + 1} prescribe the same controls: merge them")
+    return out
+
+
+class _Functions:
+    """Numeric values and gradients (in y) of symbolic junction functions of (y, u, p)."""
+
+    def __init__(self, exprs: Sequence[sp.Expr], flow: HamiltonianFlow, hessians: bool = False) -> None:
+        d = flow.derivation
+        y, u, p = list(d.y), list(d.u), list(d.p)
+        E = sp.Matrix(list(exprs))
+        G = E.jacobian(sp.Matrix(y)) if len(exprs) else sp.zeros(0, len(y))
+        args = y + u + p
+        self._f = sp.lambdify(args, list(E), modules="numpy")
+        self._g = sp.lambdify(args, G.tolist(), modules="numpy")
+        self._h = None
+        if hessians:
+            x = y[:flow.n]
+            self._h = sp.lambdify(args, [sp.hessian(e, x).tolist() for e in exprs], modules="numpy")
+        self.p = [float(flow.values[nm]) for nm in flow.problem.parameter_names]
+        self.count, self.ny = len(exprs), len(y)
+
+    def __call__(self, y: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = [*y, *u, *self.p]
+        vals = np.asarray(self._f(*a), float).reshape(self.count)
+        grads = np.asarray(self._g(*a), float).reshape(self.count, self.ny)
+        return vals, grads
+
+    def hessians(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
+        n = self.ny // 2
+        return np.asarray(self._h(*y, *u, *self.p), float).reshape(self.count, n, n)
+
+
+class ConstrainedShooting(Formulation):
+    """The shooting function of a prescribed sequence of free and boundary arcs and touch points
+    (module docstring): ``shoot(z)`` -> S, ``shoot(z, jacobian=True)`` -> (S, exact dS/dz)."""
+
+    def __init__(self, flow: HamiltonianFlow, arcs: Sequence[Any]) -> None:
+        self.flow = flow
+        pr = flow.problem
+        self.problem = pr
+        self.names = pr.control_names
+        self.arcs = parse_constrained(pr, arcs)
+        self.n, self.m, self.ny = flow.n, flow.m, flow.ny
+        self.K = len(self.arcs)
+        self.tf_free = bool(pr.tf_free)
+        self.segments_of = [(k, s / a.nodes, (s + 1) / a.nodes) for k, a in enumerate(self.arcs)
+                            for s in range(a.nodes)]
+        self.first_segment = np.cumsum([0] + [a.nodes for a in self.arcs])[:-1]
+        self.S = len(self.segments_of)
+        self.junctions = self._junctions()
+        offsets = np.cumsum([0] + [jc.jumps for jc in self.junctions])
+        self._jump_start = {jc.time: int(o) for jc, o in zip(self.junctions, offsets[:-1]) if jc.jumps}
+        T = self.K if self.tf_free else self.K - 1
+        self.assembly = Assembly(flow, Layout(n=flow.n, times=T, multipliers=flow.nnu, nodes=self.S - 1,
+                                              ny=flow.ny, jumps=int(offsets[-1])))
+        self.modes = [self._arc_mode(a) for a in self.arcs]
+        self._rows = [None if jc.kind == "switch" else self._row_functions(jc) for jc in self.junctions]
+        self._jump_fns = {jc.time: self._jump_function(jc) for jc in self.junctions if jc.jumps}
+        self._pieces, self.row_kinds = self._build_pieces()
+
+    # -- structure -----------------------------------------------------------------------------
+    def _junctions(self) -> list[Junction]:
+        out: list[Junction] = []
+        cons = self.problem.path_constraints
+        for k in range(1, self.K):
+            a, b = self.arcs[k - 1], self.arcs[k]
+            if b.boundary is not None:
+                arc = self.flow.boundary_arc(b.boundary)
+                out.append(Junction(k, "entry", b.boundary, arc.jumps + 1, arc.jumps))
+            elif a.boundary is not None:
+                out.append(Junction(k, "exit", a.boundary, 1, 0))
+            elif b.touch is not None:
+                out.append(Junction(k, "touch", b.touch, 2, 1))
+                if cons[b.touch].order < 2:     # pragma: no cover - parse_constrained refuses it
+                    raise StructureError("a touch point needs order >= 2")
+            for j in range(self.m):
+                if {a.kinds[j], b.kinds[j]} == {"bang+", "bang-"} and a.boundary is None and b.boundary is None:
+                    out.append(Junction(k, "switch", j, 1, 0))
+        return out
+
+    def _arc_mode(self, arc: PrescribedArc) -> ArcMode:
+        fl = self.flow
+        determined = None if arc.boundary is None else fl.boundary_arc(arc.boundary).control
+        sigma = np.zeros(fl.ne, dtype=np.int64)
+        detect = []
+        for j, kind in enumerate(arc.kinds):
+            if j == determined:
+                detect.append(True)
+                continue
+            if fl.law_kinds[j] == "bang":
+                sigma[fl.control_events(j)[0]] = {"bang+": 1, "bang-": -1}.get(kind, 0)
+            detect.append(kind == "free")
+        if arc.boundary is not None:
+            sigma = sigma[fl.boundary_events(arc.boundary)]
+        return ArcMode(mode=tuple(MODE_STANDARD for _ in arc.kinds), sigma0=tuple(int(s) for s in sigma),
+                       detect=tuple(detect), boundary=arc.boundary)
+
+    def _continuity_form(self, index: int) -> sp.Expr:
+        """H continuous at a junction of constraint ``index``, in its regular form (module docstring)."""
+        fl = self.flow
+        arc = fl.boundary_arc(index)
+        law = fl.derivation.laws[arc.control]
+        if law.kind == "bang":
+            return law.switching
+        if law.kind == "smooth" and law.unconstrained is not None:
+            return law.unconstrained - arc.law
+        raise StructureError(f"a junction of {arc.constraint.text}: the law '{law.kind}' of "
+                             f"{self.names[arc.control]} is not supported at junctions yet")
+
+    def _row_functions(self, jc: Junction) -> _Functions:
+        fl = self.flow
+        if jc.kind == "touch":
+            c = self.problem.path_constraints[jc.index]
+            return _Functions(list(c.derivatives[:2]), fl)
+        arc = fl.boundary_arc(jc.index)
+        exprs = list(arc.tangency) if jc.kind == "entry" else []
+        return _Functions(exprs + [self._continuity_form(jc.index)], fl)
+
+    def _jump_function(self, jc: Junction) -> Callable:
+        fl = self.flow
+        n, ny = self.n, self.ny
+        c = self.problem.path_constraints[jc.index]
+        exprs = list(c.derivatives[:1]) if jc.kind == "touch" else list(fl.boundary_arc(jc.index).tangency)
+        fns = _Functions(exprs, fl, hessians=True)
+        u0 = np.zeros(self.m)
+
+        def jump(y: np.ndarray, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            _, G = fns(y, u0)
+            grads = G[:, :n]                                    # (q, n): grad_x g^(k)
+            out = y.copy()
+            out[n:] += pi @ grads
+            dy = np.eye(ny)
+            dy[n:, :n] += np.tensordot(pi, fns.hessians(y, u0), axes=1)
+            dpi = np.zeros((ny, len(pi)))
+            dpi[n:, :] = grads.T
+            return out, dy, dpi
+        return jump
+
+    def _build_pieces(self) -> tuple[list[Piece], list[str]]:
+        T = self.layout.times
+        tf_fixed = None if self.tf_free else float(self.flow.tf_fixed)
+        pieces: list[Piece] = []
+        kinds: list[str] = []
+        starts = {int(self.first_segment[k]): k for k in range(1, self.K)}
+        for g, (k, fa, fb) in enumerate(self.segments_of):
+            c, off, d = np.zeros(T), 0.0, fb - fa
+            if k < T:
+                c[k] += d
+            else:
+                off += d * tf_fixed
+            if k > 0:
+                c[k - 1] -= d
+            jump = None
+            if g in starts and starts[g] in self._jump_start:
+                t = starts[g]
+                jc = next(j for j in self.junctions if j.time == t and j.jumps)
+                jump = Jump(self._jump_fns[t], self._jump_start[t], jc.jumps)
+            pieces.append(Piece(self.modes[k], c, off, node=g if g > 0 else None, jump=jump))
+            if g + 1 < self.S:
+                kinds += ["continuity"] * self.ny
+        kinds += ["terminal"] * len(self.flow.terminal_kinds) + (["hamiltonian"] if self.tf_free else [])
+        for jc in self.junctions:
+            kinds += [f"{jc.kind}"] * jc.rows
+        return pieces, kinds
+
+    # -- the system ----------------------------------------------------------------------------
+    def _node_controls(self, y: np.ndarray, k: int) -> np.ndarray:
+        """The controls of the free side at a junction node: arc k's (0-based) modes."""
+        fl = self.flow
+        mode = self.modes[k]
+        if mode.boundary is not None:
+            return np.zeros(self.m)
+        s = np.asarray(mode.sigma0, dtype=np.int64)
+        s = np.where(s == 0, np.where(fl.events(y) >= 0.0, 1, -1), s)
+        return fl.point(y, sigma=s)["u"]
+
+    def __call__(self, z: np.ndarray, jacobian: bool = False):
+        """S(z) (and the exact dS/dz with ``jacobian``): THE assembly's rows, then the junction rows
+        on the junction nodes (module docstring)."""
+        z = self.check_unknowns(z)
+        ev = self.assembly.evaluate(z, self.pieces(z), jacobian=jacobian)
+        nb = sum(jc.rows for jc in self.junctions)
+        rb = np.empty(nb)
+        Jb = np.zeros((nb, self.unknowns)) if jacobian else None
+        row = 0
+        for jc, fns in zip(self.junctions, self._rows):
+            sl = self.layout.node_slice(int(self.first_segment[jc.time]))
+            y = z[sl]
+            if fns is None:
+                vals, grads = self._rows_switch(jc, y)
+            else:                   # the controls of the free arc beside the node
+                vals, grads = fns(y, self._node_controls(y, jc.time - 1 if jc.kind == "entry" else jc.time))
+            rb[row:row + jc.rows] = vals
+            if jacobian:
+                Jb[row:row + jc.rows, sl] = grads
+            row += jc.rows
+        res = np.concatenate([ev.residual, rb])
+        return (res, np.vstack([ev.jacobian, Jb])) if jacobian else res
+
+    def _rows_switch(self, jc: Junction, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        fl = self.flow
+        e = fl.control_events(jc.index)[0]
+        return fl.events(y)[e:e + 1], fl.event_gradient(y)[e:e + 1]
+
+    @property
+    def size(self) -> int:
+        return len(self.row_kinds)
+
+    @property
+    def counts(self) -> dict:
+        """Equations, unknowns and where they come from."""
+        return {"equations": self.size, "unknowns": self.unknowns, "arcs": self.K, "segments": self.S,
+                "junctions": [jc.label(self.problem) for jc in self.junctions],
+                "junction_equations": sum(jc.rows for jc in self.junctions), "jump_unknowns": self.layout.jumps,
+                "arc_times": self.layout.times}
+
+    # -- unknowns ------------------------------------------------------------------------------
+    def times(self, z: np.ndarray) -> np.ndarray:
+        """The arc end times t_1..t_K (t_K = t_f)."""
+        tau = np.asarray(z, float)[self.layout.times_slice]
+        return tau if self.tf_free else np.append(tau, float(self.flow.tf_fixed))
+
+    def tf(self, z: np.ndarray) -> float:
+        return float(self.times(z)[-1])
+
+    def jumps(self, z: np.ndarray) -> np.ndarray:
+        return np.asarray(z, float)[self.layout.jump_slice()]
+
+    def node_values(self, z: np.ndarray) -> list[np.ndarray]:
+        z = np.asarray(z, float)
+        return [z[self.layout.node_slice(k)] for k in range(1, self.S)]
+
+    def vector(self, y0: np.ndarray, times: Sequence[float], nu: Sequence[float] | None = None,
+               node_values: Sequence[np.ndarray] = (), jumps: Sequence[float] | None = None) -> np.ndarray:
+        """z from y(0), the arc end times t_1..t_K (t_K dropped for a fixed t_f), nu, node values
+        and the jump multipliers (zeros by default)."""
+        t = np.asarray(times, float)[: self.layout.times]
+        parts = [self.assembly.initial_unknowns(y0), t,
+                 np.zeros(self.layout.multipliers) if nu is None else np.asarray(nu, float)]
+        parts += [np.asarray(v, float) for v in node_values]
+        parts.append(np.zeros(self.layout.jumps) if jumps is None else np.asarray(jumps, float))
+        z = np.concatenate([np.ravel(p) for p in parts])
+        if z.size != self.unknowns:
+            raise InputError(f"constrained-arc unknowns: {z.size} given, {self.unknowns} needed "
+                             f"({self.S - 1} node values, {self.layout.jumps} jumps)")
+        return z
+
+    def segment_times(self, times: np.ndarray) -> list[tuple[float, float]]:
+        """Absolute (start, end) of every segment for arc end times t_1..t_K."""
+        b = np.concatenate([[0.0], np.asarray(times, float)])
+        return [(b[k] + fa * (b[k + 1] - b[k]), b[k] + fb * (b[k + 1] - b[k])) for k, fa, fb in self.segments_of]
+
+    def pieces(self, z: np.ndarray, probe: bool = False) -> list[Piece]:
+        if not probe:
+            b = np.concatenate([[0.0], self.times(z)])
+            if np.any(np.diff(b) <= 0):
+                raise ShootingError(f"arc times not increasing: {np.round(b, 6).tolist()}")
+        return self._pieces
+
+    def segments(self, z: np.ndarray) -> list[Segment]:
+        """The segments with their start values after the junctions' jumps (``y_before``: before)."""
+        z = np.asarray(z, float)
+        starts = [self.initial_point(z)] + self.node_values(z)
+        out = []
+        for g, ((a, b), y) in enumerate(zip(self.segment_times(self.times(z)), starts)):
+            pc = self._pieces[g]
+            y_before = None
+            if pc.jump is not None:
+                js = self.layout.jump_slice(pc.jump.start, pc.jump.count)
+                y_before, y = y, pc.jump.function(y, z[js])[0]
+            seg = Segment(float(a), float(b), y, self.modes[self.segments_of[g][0]])
+            seg.y_before = y_before
+            out.append(seg)
+        return out
+
+    def guess_from_states(self, costate0: Sequence[float], times: Sequence[float],
+                          states_at: Callable[[np.ndarray], np.ndarray], state0: Sequence[float] | None = None,
+                          nu: Sequence[float] | None = None, jumps: Sequence[float] | None = None) -> np.ndarray:
+        """Unknowns from (lambda(0), arc end times) and ``states_at(times) -> rows of y`` (a
+        transcription's interpolant, the value before a junction's jump)."""
+        fl = self.flow
+        times = np.asarray(times, float)
+        if not self.tf_free:
+            times = np.append(times[: self.K - 1], float(fl.tf_fixed))
+        starts = np.array([a for a, _ in self.segment_times(times)[1:]])
+        Y = states_at(starts) if len(starts) else np.empty((0, self.ny))
+        x0 = np.where(np.isnan(fl.x0), 0.0, fl.x0) if state0 is None else np.asarray(state0, float)
+        return self.vector(np.concatenate([x0, np.asarray(costate0, float)]), times, nu, list(Y), jumps)
+
+    # -- the record and the sign checks --------------------------------------------------------
+    def _multiplier(self, index: int) -> _Functions:
+        """eta = H_u / (d g^(q) / du_j) at u_j = u_b (nu of a mixed constraint), the multiplier of a
+        boundary arc in this form, as a junction function of (y, u)."""
+        fl = self.flow
+        arc = fl.boundary_arc(index)
+        j = arc.control
+        u = fl.derivation.u[j]
+        eta = (fl.derivation.laws[j].switching / arc.constraint.control_gradient[j]).subs(u, arc.law)
+        return _Functions([sp.simplify(eta)], fl)
+
+    def record(self, z: np.ndarray, samples: int = 201, tol: float = 1e-9) -> dict[str, Any]:
+        """The arcs, the junctions with their jump multipliers pi (lambda(t+) = lambda(t-) +
+        sum_k pi_k grad g^(k)), and the sign checks along the result: eta >= 0 on every boundary
+        arc (the multiplier of the indirect form, nu of a mixed constraint), mu = -d eta/dt >= 0 on
+        boundary arcs of order 1 (mu of direct adjoining), pi >= 0 at touch points; the boundary
+        control within the control bounds.  ``tol`` relative to the largest |multiplier|."""
+        fl = self.flow
+        z = np.asarray(z, float)
+        b = np.concatenate([[0.0], self.times(z)])
+        cons = self.problem.path_constraints
+        arcs = []
+        for k, a in enumerate(self.arcs):
+            rec: dict[str, Any] = {"t0": float(b[k]), "t1": float(b[k + 1]),
+                                   "kind": "boundary" if a.boundary is not None else "free",
+                                   "controls": dict(zip(self.names, a.kinds))}
+            if a.boundary is not None:
+                rec["constraint"] = cons[a.boundary].text
+                rec["controls"][self.names[fl.boundary_arc(a.boundary).control]] = "boundary"
+            arcs.append(rec)
+        pis = self.jumps(z)
+        res = self(z)[-sum(jc.rows for jc in self.junctions):] if self.junctions else np.empty(0)
+        junctions, row = [], 0
+        checks: list[dict[str, Any]] = []
+        for jc in self.junctions:
+            rec = {"t": float(b[jc.time]), "kind": jc.kind, "label": jc.label(self.problem),
+                   "residuals": [float(v) for v in res[row:row + jc.rows]]}
+            row += jc.rows
+            if jc.jumps:
+                s = self._jump_start[jc.time]
+                rec["jump_multipliers"] = [float(v) for v in pis[s:s + jc.jumps]]
+                if jc.kind == "touch":
+                    checks.append({"check": f"touch point of {cons[jc.index].text} at t = {b[jc.time]:.10g}: "
+                                            "jump pi >= 0", "value": float(pis[s]), "ok": bool(pis[s] >= -tol)})
+            junctions.append(rec)
+        segs = self.segments(z)
+        for g, sg in enumerate(segs):
+            a = self.arcs[self.segments_of[g][0]]
+            if a.boundary is None:
+                continue
+            arc = fl.boundary_arc(a.boundary)
+            cf = fl.boundary_flow(a.boundary)
+            te = np.linspace(0.0, sg.t1 - sg.t0, samples)
+            r = cf(sg.y0, 0.0, sg.t1 - sg.t0, t_eval=te, sigma0=sg.arc.sigma0, mode=sg.arc.mode, detect=sg.arc.detect)
+            gr = cf.grid(r.y_eval, r.branches_at(te), sg.arc.mode)
+            fns = self._multiplier(a.boundary)
+            eta, deta = np.empty(samples), np.empty(samples)
+            for i, (y, u) in enumerate(zip(r.y_eval, gr["u"])):
+                v, G = fns(y, u)
+                eta[i] = v[0]
+                deta[i] = G[0] @ cf.field(y, r.branches_at(te[i:i + 1])[0], sg.arc.mode)
+            scale = max(1.0, float(np.max(np.abs(eta))))
+            where = f"boundary arc of {arc.constraint.text} on [{sg.t0:.10g}, {sg.t1:.10g}]"
+            checks.append({"check": f"{where}: {'nu' if arc.constraint.kind == 'mixed' else 'eta'} >= 0",
+                           "value": float(eta.min()), "ok": bool(eta.min() >= -tol * scale)})
+            if arc.constraint.kind == "state" and arc.order == 1:
+                checks.append({"check": f"{where}: mu = -d eta/dt >= 0", "value": float((-deta).min()),
+                               "ok": bool((-deta).min() >= -tol * max(1.0, float(np.max(np.abs(deta)))))})
+            ub = gr["u"][:, arc.control]
+            lo, hi = float(fl.lo[arc.control]), float(fl.hi[arc.control])
+            excess = float(max(np.max(ub - hi), np.max(lo - ub)))
+            ok = bool(excess <= tol * max(1.0, abs(lo), abs(hi)))
+            checks.append({"check": f"{where}: the boundary control {self.names[arc.control]} within "
+                                    f"[{lo:g}, {hi:g}]", "value": excess, "ok": ok})
+        return {"convention": "indirect form: on a boundary arc the costate of H - eta g^(q); lambda(t+) = lambda(t-) "
+                              "+ sum_k pi_k grad g^(k) at an entry (k < q) and a touch point (k = 0)",
+                "arcs": arcs, "junctions": junctions, "checks": checks,
+                "signs_ok": bool(all(c["ok"] for c in checks)), "counts": self.counts}
