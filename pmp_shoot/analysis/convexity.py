@@ -14,7 +14,10 @@ the statement alone, and so only sufficient:
   positive semi-definite at the parameters (or zero), plus L1 and norm terms with positive
   weights (convex);
 - the Mayer term convex in the same sense; the terminal manifold affine (x(0) and x(t_f) fixed
-  or free: convex sets).
+  or free: convex sets);
+- with ``constraints``, every path constraint g(x[, u]) <= 0 convex in the same sense (the theorem with state
+  constraints, Seierstad and Sydsaeter 1987, Thm. 5.2.1, also needs the multipliers' signs of
+  direct adjoining: the caller checks them along the extremal).
 
 Then H is concave in (x, u) for any lambda (a linear function of (x, u) minus a convex one), so
 the maximized Hamiltonian is concave in x and Mangasarian's theorem applies to the extremal as it
@@ -67,8 +70,11 @@ def _convex_constant(expr: sp.Expr, variables: list[sp.Symbol], values: Mapping[
     return None
 
 
-def mangasarian(problem: Problem, values: Mapping[str, float] | None = None) -> Convexity:
-    """Whether Mangasarian's condition holds for ``problem`` at the parameters ``values``."""
+def mangasarian(problem: Problem, values: Mapping[str, float] | None = None, *,
+                constraints: bool = False) -> Convexity:
+    """Whether Mangasarian's condition holds for ``problem`` at the parameters ``values`` (with
+    ``constraints``: its path constraints convex as well, for an extremal on which they are
+    active)."""
     d = derive(problem)
     if problem.tf_free:
         return Convexity(False, "t_f is free (the test needs a fixed t_f)")
@@ -103,6 +109,10 @@ def mangasarian(problem: Problem, values: Mapping[str, float] | None = None) -> 
     for e in problem.terminal_manifold:
         if any(sp.simplify(h) != 0 for h in _hessian(sp.sympify(e), xs)):
             return Convexity(False, "the terminal manifold is not affine")
+    for c in getattr(problem, "path_constraints", ()) if constraints else ():
+        why = _convex_constant(sp.sympify(c.expr), xu, subs, f"the path constraint {c.text}")
+        if why is not None:
+            return Convexity(False, why)
     return Convexity(True, "t_f fixed; dynamics affine in (x, u); running cost and Mayer term convex; control set "
                            "a box or a ball; affine end conditions: H is concave in (x, u) for every lambda")
 

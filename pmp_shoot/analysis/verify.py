@@ -35,7 +35,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..errors import InputError, ShootingError, StructureError
+from ..errors import InputError, PmpError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
 from ..problem.codegen import MODE_STANDARD
 from ..results import Result
@@ -52,6 +52,8 @@ from .ssc import second_order_test, simultaneous_switches, split_switch_test, st
 
 SSC_TEST = "second-order sufficient conditions of a bang-bang extremal (arc problem)"
 JACOBI_TEST = "conjugate points (Jacobi fields)"
+CONSTRAINED_TEST = ("Mangasarian's sufficient condition with path constraints (a convex problem, the multipliers' "
+                    "signs of direct adjoining checked: global minimum)")
 
 
 @dataclass(kw_only=True)
@@ -122,6 +124,8 @@ def verify(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequence[str] =
                                 "applies (it is not an extremal of the constrained problem)", model=pr.name,
                                 parameters=dict(flow.values), test="none (a path constraint is violated)",
                                 path_constraints=constraints)
+    if constrained_record(ext) is not None:
+        return verify_constrained(flow, ext, constraints)
     if is_bang_bang(flow, ext):
         rep = verify_extremal(flow, ext, sensitivity=sensitivity, fd_check=fd_check, progress=progress)
     else:
@@ -129,6 +133,67 @@ def verify(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequence[str] =
         rep = verify_conjugate(flow, ext, progress=progress,
                                convexity=None if smooth_laws else mangasarian(pr, flow.values))
     return rep if constraints is None else with_path_constraints(rep, constraints)
+
+
+def constrained_record(ext: Extremal) -> dict | None:
+    """The constrained-arc shooting record of an extremal with boundary arcs or costate jumps at
+    junctions (`pmp_shoot.shooting.constrained`), None for any other."""
+    rec = (ext.extra or {}).get("constrained_arcs")
+    if not isinstance(rec, dict) or "plan" not in rec or "unknowns" not in rec:
+        return None
+    return rec
+
+
+def verify_constrained(flow: HamiltonianFlow, ext: Extremal, constraints: dict | None) -> VerifyReport:
+    """An extremal with boundary arcs or touch points: the constrained-arc system re-evaluated at its
+    recorded unknowns (junction conditions included), the multipliers' sign checks along it, and
+    the one sufficient condition that applies to such extremals here: Mangasarian's with path
+    constraints, on a convex problem whose direct-adjoining signs are all checked (touch points,
+    boundary arcs of order 1 and mixed constraints: mu = -d eta/dt, nu = eta).  Otherwise
+    "undecided" with the reason; a failed sign check means the point is not an extremal of the
+    constrained problem."""
+    from ..shooting.constrained import ConstrainedShooting
+    from ..shooting.newton import RESIDUAL_TOL
+
+    pr = flow.problem
+    rec = constrained_record(ext)
+    try:
+        sh = ConstrainedShooting(flow, rec["plan"])
+        z = np.asarray(rec["unknowns"], float)
+        residual = float(np.linalg.norm(sh(z)))
+        record = sh.record(z)
+    except (PmpError, ValueError, TypeError, KeyError) as exc:
+        raise StructureError(f"the extremal's constrained-arc record cannot be re-evaluated: {exc}") from None
+    scale = max(1.0, float(np.max(np.abs(z))))
+    converged = residual <= 100 * RESIDUAL_TOL * scale
+    signs_ok = bool(record["signs_ok"])
+    convex = mangasarian(pr, flow.values, constraints=True)
+    high = sorted({pr.path_constraints[a.boundary].text for a in sh.arcs if a.boundary is not None
+                   and pr.path_constraints[a.boundary].kind == "state" and pr.path_constraints[a.boundary].order >= 2})
+    if not converged:
+        verdict, why = "undecided", ("the constrained-arc system is not solved at the recorded point "
+                                     f"(|S| = {residual:.2e})")
+    elif not signs_ok:
+        bad = next(c for c in record["checks"] if not c["ok"])
+        verdict, why = "not an extremal", f"a sign condition fails: {bad['check']} ({bad['value']:.3g})"
+    elif not convex.applies:
+        verdict, why = "undecided", (f"Mangasarian's condition does not apply ({convex.reason}); no second-order test "
+                                     "for extremals with boundary arcs or touch points is implemented")
+    elif high:
+        verdict, why = "undecided", (f"the direct-adjoining multipliers of a boundary arc of order >= 2 ({high[0]}) "
+                                     "are not derived: Mangasarian's condition needs their signs")
+    else:
+        verdict, why = "global minimum", convex.reason
+    ok = verdict == "global minimum"
+    summary = f"verify: t_f = {float(ext.tf):.10f}; {verdict}: {why}"
+    return VerifyReport(converged=converged, reason=why, ok=ok, summary=summary, model=pr.name,
+                        parameters=dict(flow.values), test=CONSTRAINED_TEST if ok else "none applies (undecided)"
+                        if verdict == "undecided" else "necessary conditions (sign checks)",
+                        convexity={"test": CONSTRAINED_TEST, "applies": bool(convex.applies), "reason": convex.reason,
+                                   "verdict": verdict},
+                        path_constraints={**(constraints or {}), "shooting": {
+                            "residual_norm": residual, "junctions": record["junctions"], "checks": record["checks"],
+                            "signs_ok": signs_ok, "convention": record["convention"], "arcs": record["arcs"]}})
 
 
 def with_path_constraints(rep: VerifyReport, constraints: dict[str, Any]) -> VerifyReport:

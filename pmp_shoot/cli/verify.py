@@ -178,10 +178,33 @@ def print_report(r: dict, out: TextIO | None = None) -> None:
     """The report: each hypothesis with pass/fail and its number, and the sensitivity table
     (to ``out``, default the current ``sys.stdout``, looked up at the call)."""
     out = out or sys.stdout
-    if r.get("conjugate_points") is not None:
+    shot = (r.get("path_constraints") or {}).get("shooting")
+    if shot is not None:
+        _print_constrained(r, shot, out)
+    elif r.get("conjugate_points") is not None:
         _print_conjugate(r, out)
     else:
         _print_ssc(r, out)
+
+
+def _print_constrained(r: dict, shot: dict, out: TextIO) -> None:
+    print(f"constrained-arc system: |S| = {shot['residual_norm']:.2e} at the recorded unknowns ({shot['convention']})",
+          file=out)
+    for a in shot["arcs"]:
+        what = f"boundary of {a['constraint']}" if a["kind"] == "boundary" else "free arc"
+        print(f"  [{a['t0']:.10f}, {a['t1']:.10f}]  {what}  "
+              + ", ".join(f"{k}: {v}" for k, v in a["controls"].items()), file=out)
+    for jc in shot["junctions"]:
+        jumps = jc.get("jump_multipliers")
+        print(f"junction {jc['label']} at t = {jc['t']:.10f}: residuals "
+              + " ".join(f"{v:.1e}" for v in jc["residuals"])
+              + (f"; jump multipliers pi = {', '.join(f'{v:.10g}' for v in jumps)}" if jumps else ""), file=out)
+    for c in shot["checks"]:
+        print(f"{_ok(c['ok'])}  {c['check']}  ({c['value']:.4g})", file=out)
+    cv = r.get("convexity") or {}
+    print(f"{cv.get('test', 'test')}: {'applies' if cv.get('applies') else 'does not apply'} ({cv.get('reason', '')})",
+          file=out)
+    print(f"verdict: {cv.get('verdict', 'undecided')}", file=out)
 
 
 def _ok(flag: bool) -> str:

@@ -167,7 +167,7 @@ def shoot_constrained(flow: HamiltonianFlow, tr: Transcription, st: Structure,
             nodes_at.append(t + (2.0 * tr.h * side.get(k, 0.0) if s == 0 else 0.0))
     z0 = sh.vector(np.concatenate([tr.states[0], tr.costates[0]]), times, nu, node_values(tr, nodes_at))
     ext, report = solve_formulation(sh, z0, options, method="constrained-arc")
-    ext.extra["constrained_arcs"] = sh.record(report.z)
+    ext.extra["constrained_arcs"] = {**sh.record(report.z), "plan": items, "unknowns": [float(v) for v in report.z]}
     return ext
 
 

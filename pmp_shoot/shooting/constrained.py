@@ -486,8 +486,10 @@ class ConstrainedShooting(Formulation):
                                "ok": bool((-deta).min() >= -tol * max(1.0, float(np.max(np.abs(deta)))))})
             ub = gr["u"][:, arc.control]
             lo, hi = float(fl.lo[arc.control]), float(fl.hi[arc.control])
+            if not (np.isfinite(lo) or np.isfinite(hi)):
+                continue
             excess = float(max(np.max(ub - hi), np.max(lo - ub)))
-            ok = bool(excess <= tol * max(1.0, abs(lo), abs(hi)))
+            ok = bool(excess <= tol * max(1.0, *(abs(v) for v in (lo, hi) if np.isfinite(v))))
             checks.append({"check": f"{where}: the boundary control {self.names[arc.control]} within "
                                     f"[{lo:g}, {hi:g}]", "value": excess, "ok": ok})
         return {"convention": "indirect form: on a boundary arc the costate of H - eta g^(q); lambda(t+) = lambda(t-) "

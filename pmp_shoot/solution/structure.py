@@ -21,9 +21,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-KINDS = ("bang+", "bang-", "singular", "smooth", "saturated+", "saturated-", "chattering", "off", "sphere")
+KINDS = ("bang+", "bang-", "singular", "smooth", "saturated+", "saturated-", "chattering", "off", "sphere",
+         "boundary")
 _SYMBOL = {"bang+": "+", "bang-": "-", "singular": "S", "smooth": "~", "saturated+": "^", "saturated-": "_",
-           "chattering": "C", "off": "0", "sphere": "o"}
+           "chattering": "C", "off": "0", "sphere": "o", "boundary": "B"}
 
 
 @dataclass
