@@ -148,8 +148,8 @@ def verify_constrained(flow: HamiltonianFlow, ext: Extremal, constraints: dict |
     """An extremal with boundary arcs or touch points: the constrained-arc system re-evaluated at its
     recorded unknowns (junction conditions included), the multipliers' sign checks along it, and
     the one sufficient condition that applies to such extremals here: Mangasarian's with path
-    constraints, on a convex problem whose direct-adjoining signs are all checked (touch points,
-    boundary arcs of order 1 and mixed constraints: mu = -d eta/dt, nu = eta).  Otherwise
+    constraints (Seierstad and Sydsaeter 1987, Thm. 5.2.1), on a convex problem whose
+    direct-adjoining signs (mu >= 0 on the arcs, nu >= 0 at the junctions) are all checked.  Otherwise
     "undecided" with the reason; a failed sign check means the point is not an extremal of the
     constrained problem."""
     from ..shooting.constrained import ConstrainedShooting
@@ -168,8 +168,6 @@ def verify_constrained(flow: HamiltonianFlow, ext: Extremal, constraints: dict |
     converged = residual <= 100 * RESIDUAL_TOL * scale
     signs_ok = bool(record["signs_ok"])
     convex = mangasarian(pr, flow.values, constraints=True)
-    high = sorted({pr.path_constraints[a.boundary].text for a in sh.arcs if a.boundary is not None
-                   and pr.path_constraints[a.boundary].kind == "state" and pr.path_constraints[a.boundary].order >= 2})
     if not converged:
         verdict, why = "undecided", ("the constrained-arc system is not solved at the recorded point "
                                      f"(|S| = {residual:.2e})")
@@ -179,9 +177,9 @@ def verify_constrained(flow: HamiltonianFlow, ext: Extremal, constraints: dict |
     elif not convex.applies:
         verdict, why = "undecided", (f"Mangasarian's condition does not apply ({convex.reason}); no second-order test "
                                      "for extremals with boundary arcs or touch points is implemented")
-    elif high:
-        verdict, why = "undecided", (f"the direct-adjoining multipliers of a boundary arc of order >= 2 ({high[0]}) "
-                                     "are not derived: Mangasarian's condition needs their signs")
+    elif not record["direct_signs_checked"]:
+        verdict, why = "undecided", ("the direct-adjoining multipliers of a boundary arc are not derived (other "
+                                     "controls enter them): Mangasarian's condition needs their signs")
     else:
         verdict, why = "global minimum", convex.reason
     ok = verdict == "global minimum"

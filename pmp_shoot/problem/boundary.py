@@ -139,3 +139,35 @@ def boundary_arc(problem: Problem, index: int) -> BoundaryArc:
     arc = BoundaryArc(problem, index, c, j, law, tangency, closed_loop_problem(problem, c, j, law, index))
     _CACHE[(id(problem), index)] = (problem, arc)
     return arc
+
+
+def multiplier_series(arc: BoundaryArc) -> tuple[sp.Expr, ...] | None:
+    """eta, eta', ..., eta^(q) along the boundary arc's flow, as expressions of y = (x, lambda) of
+    the indirect form (for a mixed constraint just (nu,)); None where the other controls enter
+    them (their values are not functions of y alone here).
+
+    eta = H_u / (d g^(q) / du_j) at u_j = u_b.  They give the direct-adjoining multipliers
+    (Hartl, Sethi and Vickson 1995, section 4; derived in docs/method.md): on the arc
+    lambda_direct = lambda + sum_k c_k grad g^(k) with c_{q-1-m} = (-1)^(m+1) eta^(m), and
+    mu = (-1)^q eta^(q) >= 0; at the entry the jump nu = pi_0 + c_0(t+), at the exit
+    nu = -c_0(t-), both >= 0."""
+    from .derivation import derive
+
+    d = derive(arc.problem)
+    dc = derive(arc.closed_loop)
+    j = arc.control
+    u = d.u[j]
+    eta = sp.simplify((d.laws[j].switching / arc.constraint.control_gradient[j]).subs(u, arc.law))
+    others = set(d.u) - {u}
+    if eta.free_symbols & others:
+        return None
+    if arc.constraint.kind == "mixed":
+        return (eta,)
+    law = dc.laws[j].unconstrained
+    field = [sp.sympify(f).subs(dc.u[j], law) for f in dc.field]
+    if any(f.free_symbols & others for f in field):
+        return None
+    series = [eta]
+    for _ in range(arc.order):
+        series.append(sp.simplify(sum(sp.diff(series[-1], yi) * fi for yi, fi in zip(dc.y, field))))
+    return tuple(series)

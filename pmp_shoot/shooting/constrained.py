@@ -42,10 +42,17 @@ import sympy as sp
 
 from ..errors import InputError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
+from ..problem.boundary import multiplier_series
 from ..problem.codegen import MODE_STANDARD
 from .arcspec import parse_arc
 from .assembly import ArcMode, Assembly, Jump, Layout, Piece
 from .formulations import Formulation, Segment
+
+#: the multipliers' convention of the records (docs/method.md, "Path constraints in the shooting")
+CONVENTION = ("direct adjoining (L = H - mu g, lambda(t+) = lambda(t-) + nu grad g at junctions, mu, nu >= 0) for "
+              "the signs; the shooting integrates the indirect form: on a boundary arc the costate of H - eta g^(q), "
+              "lambda(t+) = lambda(t-) + sum_k pi_k grad g^(k) at an entry (k < q) and a touch point (k = 0); the two "
+              "agree off the boundary arcs")
 
 
 @dataclass(frozen=True)
@@ -186,6 +193,7 @@ class ConstrainedShooting(Formulation):
         self._rows = [None if jc.kind == "switch" else self._row_functions(jc) for jc in self.junctions]
         self._jump_fns = {jc.time: self._jump_function(jc) for jc in self.junctions if jc.jumps}
         self._pieces, self.row_kinds = self._build_pieces()
+        self._series_cache: dict[int, _Functions | None] = {}
 
     # -- structure -----------------------------------------------------------------------------
     def _junctions(self) -> list[Junction]:
@@ -417,22 +425,13 @@ class ConstrainedShooting(Formulation):
         return self.vector(np.concatenate([x0, np.asarray(costate0, float)]), times, nu, list(Y), jumps)
 
     # -- the record and the sign checks --------------------------------------------------------
-    def _multiplier(self, index: int) -> _Functions:
-        """eta = H_u / (d g^(q) / du_j) at u_j = u_b (nu of a mixed constraint), the multiplier of a
-        boundary arc in this form, as a junction function of (y, u)."""
-        fl = self.flow
-        arc = fl.boundary_arc(index)
-        j = arc.control
-        u = fl.derivation.u[j]
-        eta = (fl.derivation.laws[j].switching / arc.constraint.control_gradient[j]).subs(u, arc.law)
-        return _Functions([sp.simplify(eta)], fl)
-
     def record(self, z: np.ndarray, samples: int = 201, tol: float = 1e-9) -> dict[str, Any]:
         """The arcs, the junctions with their jump multipliers pi (lambda(t+) = lambda(t-) +
-        sum_k pi_k grad g^(k)), and the sign checks along the result: eta >= 0 on every boundary
-        arc (the multiplier of the indirect form, nu of a mixed constraint), mu = -d eta/dt >= 0 on
-        boundary arcs of order 1 (mu of direct adjoining), pi >= 0 at touch points; the boundary
-        control within the control bounds.  ``tol`` relative to the largest |multiplier|."""
+        sum_k pi_k grad g^(k)), and the sign checks of direct adjoining along the result
+        (`pmp_shoot.problem.boundary.multiplier_series`): mu >= 0 on every boundary arc of a state
+        constraint, the jumps nu >= 0 at its entry and exit and at touch points, nu >= 0 on a
+        mixed constraint's arc; the boundary control within the control bounds.  ``tol``
+        relative to the largest |multiplier|."""
         fl = self.flow
         z = np.asarray(z, float)
         b = np.concatenate([[0.0], self.times(z)])
@@ -462,29 +461,46 @@ class ConstrainedShooting(Formulation):
                                             "jump pi >= 0", "value": float(pis[s]), "ok": bool(pis[s] >= -tol)})
             junctions.append(rec)
         segs = self.segments(z)
-        for g, sg in enumerate(segs):
-            a = self.arcs[self.segments_of[g][0]]
+        direct_ok = True
+        for k, a in enumerate(self.arcs):
             if a.boundary is None:
                 continue
             arc = fl.boundary_arc(a.boundary)
-            cf = fl.boundary_flow(a.boundary)
-            te = np.linspace(0.0, sg.t1 - sg.t0, samples)
-            r = cf(sg.y0, 0.0, sg.t1 - sg.t0, t_eval=te, sigma0=sg.arc.sigma0, mode=sg.arc.mode, detect=sg.arc.detect)
-            gr = cf.grid(r.y_eval, r.branches_at(te), sg.arc.mode)
-            fns = self._multiplier(a.boundary)
-            eta, deta = np.empty(samples), np.empty(samples)
-            for i, (y, u) in enumerate(zip(r.y_eval, gr["u"])):
-                v, G = fns(y, u)
-                eta[i] = v[0]
-                deta[i] = G[0] @ cf.field(y, r.branches_at(te[i:i + 1])[0], sg.arc.mode)
-            scale = max(1.0, float(np.max(np.abs(eta))))
-            where = f"boundary arc of {arc.constraint.text} on [{sg.t0:.10g}, {sg.t1:.10g}]"
-            checks.append({"check": f"{where}: {'nu' if arc.constraint.kind == 'mixed' else 'eta'} >= 0",
-                           "value": float(eta.min()), "ok": bool(eta.min() >= -tol * scale)})
-            if arc.constraint.kind == "state" and arc.order == 1:
-                checks.append({"check": f"{where}: mu = -d eta/dt >= 0", "value": float((-deta).min()),
-                               "ok": bool((-deta).min() >= -tol * max(1.0, float(np.max(np.abs(deta)))))})
-            ub = gr["u"][:, arc.control]
+            where = f"boundary arc of {arc.constraint.text} on [{b[k]:.10g}, {b[k + 1]:.10g}]"
+            first = int(self.first_segment[k])
+            S = self._arc_samples(segs[first:first + a.nodes], a.boundary, samples)
+            series = self._series(a.boundary)
+            if series is None:
+                direct_ok = False
+                checks.append({"check": f"{where}: its multipliers depend on other controls: signs not derived",
+                               "value": float("nan"), "ok": True})
+                continue
+            E = np.array([series(y, u)[0] for y, u in zip(S["y"], S["u"])])      # eta^(m) per sample
+            eta = E[:, 0]
+            scale = max(1.0, float(np.max(np.abs(E))))
+            if arc.constraint.kind == "mixed":
+                checks.append({"check": f"{where}: nu >= 0", "value": float(eta.min()),
+                               "ok": bool(eta.min() >= -tol * scale)})
+            else:
+                q = arc.order
+                mu = (-1) ** q * E[:, q]
+                c0 = (-1) ** q * E[:, q - 1]          # c_0 = (-1)^q eta^(q-1)
+                checks.append({"check": f"{where}: mu >= 0", "value": float(mu.min()),
+                               "ok": bool(mu.min() >= -tol * scale)})
+                entry = next((jc for jc in self.junctions if jc.kind == "entry" and jc.time == k), None)
+                if entry is not None:
+                    nu_in = float(pis[self._jump_start[k]] + c0[0])
+                    checks.append({"check": f"{where}: entry jump nu = {nu_in:.10g} >= 0", "value": nu_in,
+                                   "ok": bool(nu_in >= -tol * scale)})
+                    junctions[self.junctions.index(entry)]["direct_jump"] = nu_in
+                exit_ = next((jc for jc in self.junctions if jc.kind == "exit" and jc.time == k + 1), None)
+                if exit_ is not None:
+                    nu_out = float(-c0[-1])
+                    checks.append({"check": f"{where}: exit jump nu = {nu_out:.10g} >= 0", "value": nu_out,
+                                   "ok": bool(nu_out >= -tol * scale)})
+                    junctions[self.junctions.index(exit_)]["direct_jump"] = nu_out
+                arcs[k]["mu_range"] = [float(mu.min()), float(mu.max())]
+            ub = S["u"][:, arc.control]
             lo, hi = float(fl.lo[arc.control]), float(fl.hi[arc.control])
             if not (np.isfinite(lo) or np.isfinite(hi)):
                 continue
@@ -492,7 +508,27 @@ class ConstrainedShooting(Formulation):
             ok = bool(excess <= tol * max(1.0, *(abs(v) for v in (lo, hi) if np.isfinite(v))))
             checks.append({"check": f"{where}: the boundary control {self.names[arc.control]} within "
                                     f"[{lo:g}, {hi:g}]", "value": excess, "ok": ok})
-        return {"convention": "indirect form: on a boundary arc the costate of H - eta g^(q); lambda(t+) = lambda(t-) "
-                              "+ sum_k pi_k grad g^(k) at an entry (k < q) and a touch point (k = 0)",
-                "arcs": arcs, "junctions": junctions, "checks": checks,
-                "signs_ok": bool(all(c["ok"] for c in checks)), "counts": self.counts}
+        return {"convention": CONVENTION, "arcs": arcs, "junctions": junctions, "checks": checks,
+                "signs_ok": bool(all(c["ok"] for c in checks)), "direct_signs_checked": direct_ok,
+                "counts": self.counts}
+
+    def _arc_samples(self, segs: Sequence[Segment], boundary: int, samples: int) -> dict[str, np.ndarray]:
+        """y and u at ``samples`` times of each segment of a boundary arc (its flow)."""
+        cf = self.flow.boundary_flow(boundary)
+        Ys, Us = [], []
+        for sg in segs:
+            te = np.linspace(0.0, sg.t1 - sg.t0, samples)
+            r = cf(sg.y0, 0.0, sg.t1 - sg.t0, t_eval=te, sigma0=sg.arc.sigma0, mode=sg.arc.mode, detect=sg.arc.detect)
+            if not r.converged:
+                raise ShootingError(f"the boundary arc of {self.problem.path_constraints[boundary].text} cannot be "
+                                    f"integrated: {r.reason}")
+            Ys.append(r.y_eval)
+            Us.append(cf.grid(r.y_eval, r.branches_at(te), sg.arc.mode)["u"])
+        return {"y": np.vstack(Ys), "u": np.vstack(Us)}
+
+    def _series(self, boundary: int) -> _Functions | None:
+        """eta, ..., eta^(q) of a boundary arc as functions of (y, u) (`multiplier_series`)."""
+        if boundary not in self._series_cache:
+            ex = multiplier_series(self.flow.boundary_arc(boundary))
+            self._series_cache[boundary] = None if ex is None else _Functions(list(ex), self.flow)
+        return self._series_cache[boundary]
