@@ -151,7 +151,8 @@ def _setup(args: argparse.Namespace):
     if args.start == args.target:
         raise InputError("--from and --to are equal: nothing to continue")
     problem, values = problem_values(args, attr="set")
-    require_no_path_constraints(problem, "pmp-shoot continue")
+    if problem.path_constraints and args.regularized:
+        require_no_path_constraints(problem, "pmp-shoot continue --regularized")
     name = problem.canonical(args.param)
     fixed = given_parameters(args, problem, attr="set")
     if name in fixed:
@@ -184,6 +185,8 @@ def run(args: argparse.Namespace) -> int:
         return run_regularized(args, problem, values, name)
     if args.eps is not None or args.profiles:
         raise InputError("--eps and --profiles need --regularized CONTROL")
+    if problem.path_constraints:
+        return run_constrained(args, problem, values, name)
     costate0, tf, state0, nu, arcs, source = _start(args, problem, values, name)
     fixed = {k: v for k, v in values.items() if k != name}
     opts = PathOptions(method=args.method, predictor=args.predictor, steps=args.steps, tol=args.tol,
@@ -215,6 +218,49 @@ def run(args: argparse.Namespace) -> int:
 
         png = plot_path(store.lines(), store.run.path(FIGURE), title=f"{problem.name}: path in {name}")
         print(f"figure: {png}")
+    return EXIT_OK if res.completed else EXIT_NOT_CONVERGED
+
+
+def run_constrained(args: argparse.Namespace, problem, values: dict, name: str) -> int:
+    """A path of a problem with path constraints (`pmp_shoot.paths.constrained.ConstrainedFamily`):
+    the start solved by the orchestrator (from --guess, or from no guess through the transcription),
+    its boundary arcs and touch points followed, their changes crossed and reported."""
+    from ..paths.constrained import ConstrainedFamily
+    from ..solver import SolveOptions, orchestrate
+
+    guess = load_guess(args.guess, problem) if args.guess else None
+    source = f"--guess {args.guess} ({_digest(args.guess)})" if args.guess else "solved from no guess"
+    fixed = {k: v for k, v in values.items() if k != name}
+    opts = PathOptions(method=args.method, predictor=args.predictor, steps=args.steps, tol=args.tol)
+    fp = {"command": "continue", "model": problem.name, "problem": problem.fingerprint(), "param": name,
+          "from": args.start, "to": args.target, "steps": args.steps, "fixed": fixed, "method": args.method,
+          "predictor": args.predictor, "tol": args.tol, "start": source, "family": "constrained"}
+    store = RunStore(args.out, fp, resume=args.resume, overwrite=args.overwrite, files=(FIGURE,))
+    lines = store.prepare()
+    z0 = None
+    if lines:
+        plan = (lines[-1].get("formulation") or {}).get("plan")
+    else:
+        out = orchestrate(problem, guess, options=SolveOptions(tol=args.tol), parameters={**values, name: args.start})
+        ext = out.solution
+        rec = (getattr(ext, "extra", None) or {}).get("constrained_arcs") or {}
+        if not out.converged:
+            print(f"start not converged at {name} = {args.start:g} ({source}): {out.reason}")
+            return EXIT_NOT_CONVERGED
+        if "plan" not in rec:
+            print(f"the start extremal at {name} = {args.start:g} has no boundary arc or touch point: the "
+                  "continuation of constrained problems follows constrained-arc extremals only")
+            return EXIT_NOT_CONVERGED
+        plan, z0 = rec["plan"], np.asarray(rec["unknowns"], float)
+    family = ConstrainedFamily(problem, name, {**values, name: args.start}, plan, tol=args.tol)
+    progress = Progress(name, args.start, args.target, not args.quiet)
+    res = follow(family, z0, args.start, args.target, opts, on_line=store.append, resume=lines or None,
+                 progress=progress)
+    progress.close()
+    if lines:
+        res.notes.insert(0, f"resumed after {len(lines)} lines at {name} = {lines[-1]['value']:.10g}")
+    summ = store.write_summary(res)
+    report(store, res, summ, name)
     return EXIT_OK if res.completed else EXIT_NOT_CONVERGED
 
 

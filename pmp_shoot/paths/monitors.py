@@ -65,9 +65,11 @@ def signature_counts(sig: Mapping[str, Any]) -> list[int]:
 
 def signature_label(sig: Mapping[str, Any] | None) -> str | None:
     """``+ + - | u2 u3 u3 u2 u1+u3 u2 u3 u3 u2``: the signs on the first arc, then the controls
-    switching at each instant."""
+    switching at each instant (a constrained-arc sequence: its arcs and touch points in order)."""
     if not sig:
         return None
+    if "constrained" in sig:            # a constrained-arc sequence (`pmp_shoot.paths.constrained`)
+        return " ".join(sig["constrained"])
     names = sig.get("names") or []
     signs = " ".join("+" if s > 0 else "-" for s in sig.get("sigma_start", []))
     seq = " ".join("+".join(names[i] for i in inst) for inst in sig.get("instants", []))

@@ -344,6 +344,33 @@ class ConstrainedShooting(Formulation):
         return len(self.row_kinds)
 
     @property
+    def plan(self) -> list[dict[str, Any]]:
+        """The arc sequence as JSON items (`parse_constrained` reads them back)."""
+        out: list[dict[str, Any]] = []
+        for a in self.arcs:
+            if a.touch is not None:
+                out.append({"touch": a.touch})
+            item: dict[str, Any] = dict(zip(self.names, a.kinds))
+            if a.boundary is not None:
+                item["boundary"] = a.boundary
+            if a.nodes != 1:
+                item["nodes"] = a.nodes
+            out.append(item)
+        return out
+
+    def labels(self) -> list[str]:
+        """One word per arc and touch point: free arcs by their controls' kinds, "boundary(g)",
+        "touch(g)" (the constrained structure's signature)."""
+        cons = self.problem.path_constraints
+        out = []
+        for a in self.arcs:
+            if a.touch is not None:
+                out.append(f"touch({cons[a.touch].text})")
+            out.append(f"boundary({cons[a.boundary].text})" if a.boundary is not None
+                       else "free(" + ",".join(a.kinds) + ")")
+        return out
+
+    @property
     def counts(self) -> dict:
         """Equations, unknowns and where they come from."""
         return {"equations": self.size, "unknowns": self.unknowns, "arcs": self.K, "segments": self.S,
