@@ -126,14 +126,16 @@ def constrained_plan(st: Structure, problem: Any, h: float) -> tuple[list[dict],
     names = problem.control_names
     texts = [c.text for c in problem.path_constraints]
     marks: list[tuple[float, float, str, int]] = []        # (t0, t1, "boundary" | "touch", constraint)
+    tf = float(st.tf)
     for cs in st.constraints:
         k = texts.index(cs.text)
-        for a in cs.arcs:
-            marks.append((float(a.t0), float(a.t1), a.kind, k))
+        for a in cs.arcs:       # an arc that starts (ends) within 3 h of an end point starts (ends) there
+            t0 = 0.0 if a.kind == "boundary" and a.t0 <= 3 * h else float(a.t0)
+            t1 = tf if a.kind == "boundary" and a.t1 >= tf - 3 * h else float(a.t1)
+            marks.append((t0, t1, a.kind, k))
     if not marks:
         raise StructureError("no path constraint is active in the transcription")
     marks.sort()
-    tf = float(st.tf)
     junction_times = [t for m in marks for t in ((m[0],) if m[2] == "touch" else (m[0], m[1]))]
     switches = sorted(t for c in st.controls for t in c.switching_times
                       if all(abs(t - s) > 3 * h for s in junction_times)

@@ -167,7 +167,12 @@ def shoot_constrained(flow: HamiltonianFlow, tr: Transcription, st: Structure,
             nodes_at.append(t + (2.0 * tr.h * side.get(k, 0.0) if s == 0 else 0.0))
     z0 = sh.vector(np.concatenate([tr.states[0], tr.costates[0]]), times, nu, node_values(tr, nodes_at))
     ext, report = solve_formulation(sh, z0, options, method="constrained-arc")
-    ext.extra["constrained_arcs"] = {**sh.record(report.z), "plan": items, "unknowns": [float(v) for v in report.z]}
+    rec = sh.record(report.z)
+    ext.extra["constrained_arcs"] = {**rec, "plan": sh.plan, "unknowns": [float(v) for v in report.z]}
+    if ext.converged and not rec["signs_ok"]:
+        bad = next(c for c in rec["checks"] if not c["ok"])
+        ext.converged, ext.reason = False, (f"not an extremal of the constrained problem: a sign condition fails: "
+                                            f"{bad['check']} ({bad['value']:.3g})")
     return ext
 
 

@@ -21,7 +21,8 @@ from ..problem import Problem
 SHIPPED = ("underwater_vehicle", "double_integrator", "double_integrator_energy", "double_integrator_free_speed",
            "turnpike", "lunar_landing", "lq_terminal", "saturated_energy", "harmonic_lq", "singular_tracking",
            "bratu", "l1_double_integrator", "ball_min_time", "time_varying_gain", "fuel_transfer",
-           "bryson_boundary_arc", "bryson_touch_point", "velocity_limited_min_time")
+           "bryson_boundary_arc", "bryson_touch_point", "velocity_limited_min_time",
+           "mixed_constraint_regulator")
 #: the problem a command states without --model (its declared flags are the command line's defaults)
 DEFAULT = "underwater_vehicle"
 _LOADED: dict[str, Problem] = {}
