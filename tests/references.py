@@ -1010,3 +1010,117 @@ def fuel_transfer(gamma: float = 1.0, tf: float = 3.0, vy0: float = 0.5, guess=N
 
 
 ALL["fuel_transfer"] = fuel_transfer
+
+
+# --------------------------------------------------------------------------------------------
+# 15-18. path constraints: boundary arcs, a touch point, a mixed constraint (closed forms)
+# --------------------------------------------------------------------------------------------
+
+def bryson(l: float = 0.1) -> dict:  # noqa: E741 - the bound's name in Bryson and Ho
+    """min 1/2 int_0^1 u^2, x1' = x2, x2' = u, x(0) = (0, 1), x(1) = (0, -1), x1 <= l (order 2).
+
+    Bryson and Ho (1975), section 3.11.  l >= 1/4: inactive, u = -2, x1 = t - t^2.
+    1/6 <= l <= 1/4: one touch point at 1/2; on [0, 1/2] x1 = t + b t^2 + c t^3 with
+    x1(1/2) = l, x1'(1/2) = 0: c = 4 (1 - 4 l), b = -4 + 12 l; u = 2 b + 6 c t, mirrored after
+    1/2; lambda2 = u (H_u = lambda2 - u = 0), lambda1 = -lambda2' = -6 c constant on each half:
+    it jumps from -6c to +6c, by 48 (1 - 4 l) >= 0 (direct adjoining, lambda(t+) = lambda(t-) +
+    nu grad g).  Cost 2 int_0^1/2 u^2 / 2.
+    l <= 1/6: boundary arc [3 l, 1 - 3 l]; on [0, 3 l] x1 = l (1 - (1 - t / (3 l))^3), u =
+    -(2 / (3 l)) (1 - t / (3 l)), lambda = (-2 / (9 l^2), u); on the arc u = 0 and (direct)
+    lambda = 0, mu = 0; the jumps at entry and exit nu = 2 / (9 l^2); cost 4 / (9 l).
+    The direct-adjoining costate on a boundary arc is 0 (lambda2 = u = 0 and lambda2' = -lambda1).
+    """
+    if l >= 0.25:
+        u = lambda t: -2.0
+        return {"cost": 2.0, "costate0": [0.0, -2.0], "switching_times": [], "structure": ["inactive"],
+                "control": u, "state": lambda t: np.array([t - t * t, 1 - 2 * t]), "tf": 1.0}
+    if l >= 1.0 / 6.0:
+        c, b = 4.0 * (1.0 - 4.0 * l), -4.0 + 12.0 * l
+
+        def u(t):
+            s = t if t <= 0.5 else 1.0 - t
+            return 2 * b + 6 * c * s
+
+        def state(t):
+            s = t if t <= 0.5 else 1.0 - t
+            x1 = s + b * s * s + c * s ** 3
+            v = 1 + 2 * b * s + 3 * c * s * s
+            return np.array([x1, v if t <= 0.5 else -v])
+
+        cost = 2.0 * ((2 * b) ** 2 * 0.5 + 2 * (2 * b) * (6 * c) * 0.125 + (6 * c) ** 2 / 24.0) / 2.0
+        return {"tf": 1.0, "cost": cost, "costate0": [-6.0 * c, 2.0 * b], "switching_times": [0.5],
+                "structure": ["free", "touch", "free"], "jump": 48.0 * (1.0 - 4.0 * l), "control": u,
+                "state": state}
+    a = 3.0 * l
+
+    def u(t):
+        if t <= a:
+            return -(2.0 / a) * (1.0 - t / a)
+        if t >= 1.0 - a:
+            return -(2.0 / a) * (1.0 - (1.0 - t) / a)
+        return 0.0
+
+    def state(t):
+        if t <= a:
+            return np.array([l * (1.0 - (1.0 - t / a) ** 3), (1.0 - t / a) ** 2])
+        if t >= 1.0 - a:
+            s = 1.0 - t
+            return np.array([l * (1.0 - (1.0 - s / a) ** 3), -(1.0 - s / a) ** 2])
+        return np.array([l, 0.0])
+
+    return {"tf": 1.0, "cost": 4.0 / (9.0 * l), "costate0": [-2.0 / (9.0 * l * l), -2.0 / (3.0 * l)],
+            "switching_times": [a, 1.0 - a], "structure": ["free", "boundary", "free"], "mu": 0.0,
+            "jumps": [2.0 / (9.0 * l * l), 2.0 / (9.0 * l * l)], "control": u, "state": state}
+
+
+def velocity_limited(v_max: float = 0.5, d: float = 2.0) -> dict:
+    """min t_f, x1' = x2, x2' = u, |u| <= 1, (0, 0) -> (d, 0), x2 <= v_max (order 1), v_max^2 < d.
+
+    Accelerate to v_max (u = 1 on [0, v_max]), cruise on the boundary (u = 0), brake (u = -1 on
+    the last v_max): t_f = d / v_max + v_max.  With H = lambda1 x2 + lambda2 u - 1 = 0: lambda1
+    is constant (= mu on the arc, direct adjoining: lambda2 = 0 there), the exit needs
+    lambda2 = 0 (phi = 0: H continuous); on the braking arc lambda2 = -lambda1 (t - t_exit), and
+    H(t_f) = -lambda2(t_f) - 1 = 0 gives lambda1 = 1 / v_max; on the first arc lambda2 =
+    lambda1 (v_max - t): lambda(0) = (1 / v_max, 1).  mu = 1 / v_max, jumps 0 (order 1)."""
+    if not v_max * v_max < d:
+        raise ValueError("the speed limit is not reached: the answer is bang-bang")
+    t1, t2 = v_max, d / v_max
+    return {"tf": t2 + v_max, "cost": t2 + v_max, "costate0": [1.0 / v_max, 1.0], "switching_times": [t1, t2],
+            "structure": ["bang+", "boundary", "bang-"], "mu": 1.0 / v_max, "jumps": [0.0, 0.0]}
+
+
+def mixed_constraint_regulator(T: float = 2.0) -> dict:
+    """min 1/2 int_0^T (x^2 + u^2), x' = u, x(0) = 1, x(T) free, u >= -x/2 (mixed, regular).
+
+    On the boundary u = -x/2 from t = 0: x = e^{-t/2}; the closed-loop Hamiltonian
+    H_b = -lambda x / 2 - 5 x^2 / 8 gives lambda' = lambda / 2 + 5 x / 4 (the costate of
+    H - nu c with nu = H_u / c_u).  After the exit t1 (free, u continuous), u = lambda,
+    lambda' = x, lambda(T) = 0: x = x1 cosh(T - t) / cosh(T - t1), and u(t1) = -x1 tanh(T - t1)
+    = -x1 / 2 gives T - t1 = atanh(1/2).  On the arc lambda = C e^{t/2} - 5/4 e^{-t/2} with
+    lambda(t1) = -x1 / 2: C = 3/4 e^{-t1}; nu = -(lambda + x/2) = 3/4 (e^{-t/2} - e^{t/2 - t1})
+    >= 0 on [0, t1].  Cost 5/8 (1 - e^{-t1}) + x1^2 tanh(T - t1) / 2 = 5/8 (1 - e^{-t1}) +
+    e^{-t1} / 4."""
+    t1 = T - math.atanh(0.5)
+    if t1 <= 0:
+        raise ValueError("T must exceed atanh(1/2)")
+    e = math.exp(-t1)
+
+    def state(t):
+        if t <= t1:
+            return np.array([math.exp(-t / 2)])
+        return np.array([math.exp(-t1 / 2) * math.cosh(T - t) / math.cosh(T - t1)])
+
+    def costate(t):
+        if t <= t1:
+            return np.array([0.75 * e * math.exp(t / 2) - 1.25 * math.exp(-t / 2)])
+        return np.array([-math.exp(-t1 / 2) * math.sinh(T - t) / math.cosh(T - t1)])
+
+    return {"tf": float(T), "cost": 0.625 * (1 - e) + 0.25 * e, "costate0": [0.75 * e - 1.25],
+            "switching_times": [t1], "structure": ["boundary", "free"], "state": state, "costate": costate,
+            "nu": lambda t: 0.75 * (math.exp(-t / 2) - math.exp(t / 2 - t1)) if t <= t1 else 0.0}
+
+
+#: the path-constrained problems (their dicts carry the keys that apply: no costate_final, H)
+CONSTRAINED = {"bryson_boundary_arc": bryson, "bryson_touch_point": lambda **p: bryson(**{"l": 0.2, **p}),
+               "velocity_limited_min_time": velocity_limited,
+               "mixed_constraint_regulator": mixed_constraint_regulator}

@@ -950,3 +950,69 @@ def test_fuel_guess_independence(guess):
     r, g = R.fuel_transfer(), R.fuel_transfer(guess=guess)
     assert np.abs(np.array(g["costate0"]) - r["costate0"]).max() < 1e-10
     assert np.abs(np.array(g["switching_times"]) - r["switching_times"]).max() < 1e-10
+
+
+# --------------------------------------------------------------------------------------------
+# 15-18. path constraints
+# --------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("l", [0.1, 0.14, 1.0 / 6.0, 0.2, 0.23])
+def test_bryson_by_integration(l):
+    """The closed-form control, integrated by solve_ivp: the end point, the cost by quadrature,
+    the bound reached and never exceeded; lambda(0) = (-u'(0), u(0)) (lambda2 = u, lambda1' = 0
+    on a free arc)."""
+    r = R.bryson(l)
+    u = r["control"]
+    cuts = [0.0, *r["switching_times"], 1.0]
+    y = np.array([0.0, 1.0])
+    peak = -np.inf
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        sol = ivp(lambda t, w: [w[1], u(t)], (a, b), y, dense_output=True)
+        peak = max(peak, max(sol.sol(t)[0] for t in np.linspace(a, b, 201)))
+        y = sol.y[:, -1]
+        for t in interior(a, b, 5):
+            assert np.allclose(sol.sol(t), r["state"](t), atol=1e-10)
+    assert np.allclose(y, [0.0, -1.0], atol=1e-10)
+    cost = sum(quad(lambda t: u(t) ** 2 / 2, a, b, epsabs=1e-13)[0] for a, b in zip(cuts[:-1], cuts[1:]))
+    assert abs(cost - r["cost"]) < 1e-10
+    assert peak <= l + 1e-10 and peak >= l - 1e-10
+    h = 1e-6
+    assert abs(-(u(h) - u(0.0)) / h - r["costate0"][0]) < 1e-4 * max(1.0, abs(r["costate0"][0]))
+    assert abs(u(0.0) - r["costate0"][1]) < 1e-12
+
+
+@pytest.mark.parametrize("v_max", [0.5, 0.8])
+def test_velocity_limited_by_integration(v_max):
+    r = R.velocity_limited(v_max)
+    t1, t2 = r["switching_times"]
+    lam1, lam20 = r["costate0"]
+    y = np.array([0.0, 0.0])
+    for (a, b), uu in zip([(0, t1), (t1, t2), (t2, r["tf"])], (1.0, 0.0, -1.0)):
+        y = ivp(lambda t, w, uu=uu: [w[1], uu], (a, b), y).y[:, -1]
+    assert np.allclose(y, [2.0, 0.0], atol=1e-10)
+    lam2 = lambda t: lam20 - lam1 * t if t <= t1 else (0.0 if t <= t2 else -lam1 * (t - t2))  # noqa: E731
+    for t in interior(0, r["tf"], 31):          # H = lambda1 x2 + lambda2 u - 1 = 0 on every arc
+        x2 = min(t, v_max) if t <= t2 else v_max - (t - t2)
+        uu = 1.0 if t < t1 else (0.0 if t < t2 else -1.0)
+        assert abs(lam1 * x2 + lam2(t) * uu - 1.0) < 1e-12
+    assert abs(r["mu"] - lam1) < 1e-15
+
+
+@pytest.mark.parametrize("T", [2.0, 3.0])
+def test_mixed_constraint_regulator_by_integration(T):
+    """The state-costate ODEs integrated from lambda(0): on the boundary the closed-loop
+    Hamiltonian's (x' = -x/2, lambda' = lambda/2 + 5x/4), then the free ones (x' = lambda,
+    lambda' = x): lambda(T) = 0, u continuous at t1, nu >= 0, the cost by quadrature."""
+    r = R.mixed_constraint_regulator(T)
+    t1 = r["switching_times"][0]
+    a = ivp(lambda t, w: [-w[0] / 2, w[1] / 2 + 1.25 * w[0], (w[0] ** 2 + w[0] ** 2 / 4) / 2],
+            (0, t1), [1.0, r["costate0"][0], 0.0])
+    x1, l1, c1 = a.y[:, -1]
+    assert abs(l1 - (-x1 / 2)) < 1e-11            # u = lambda after the exit equals -x/2
+    b = ivp(lambda t, w: [w[1], w[0], (w[0] ** 2 + w[1] ** 2) / 2], (t1, T), [x1, l1, 0.0])
+    assert abs(b.y[1, -1]) < 1e-10
+    assert abs(c1 + b.y[2, -1] - r["cost"]) < 1e-11
+    for t in interior(0, t1, 11):
+        assert r["nu"](t) >= 0
+        assert np.allclose(r["costate"](t), ivp(lambda s, w: [-w[0] / 2, w[1] / 2 + 1.25 * w[0]], (0, t),
+                                                  [1.0, r["costate0"][0]]).y[1, -1], atol=1e-11)

@@ -1,0 +1,235 @@
+"""Constrained-arc shooting: boundary arcs, touch points and junctions, solved from no guess.
+
+Every answer is checked against the closed forms of tests/references.py (Bryson and Ho's
+constrained double integrator, the speed-limited minimum-time problem, the mixed-constraint
+regulator), which tests/test_references.py checks a second way by plain scipy integration.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import sympy as sp
+from scipy.integrate import solve_ivp
+
+import pmp_shoot
+from pmp_shoot import Control, Problem
+from pmp_shoot.errors import ProblemError, StructureError
+from pmp_shoot.flow.flow import HamiltonianFlow
+from pmp_shoot.models import load_problem
+from pmp_shoot.problem.boundary import boundary_arc
+from pmp_shoot.shooting.constrained import ConstrainedShooting, parse_constrained
+from tests import references as R
+
+TOL = 1e-8
+
+
+def close(a, b, tol=TOL):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return bool(np.all(np.abs(a - b) <= tol * np.maximum(1.0, np.abs(b))))
+
+
+@pytest.fixture(scope="module")
+def solved():
+    """The four gallery problems solved by pmp_shoot.solve from no guess (once per module)."""
+    names = ("bryson_boundary_arc", "bryson_touch_point", "velocity_limited_min_time", "mixed_constraint_regulator")
+    return {name: pmp_shoot.solve(load_problem(name)) for name in names}
+
+
+def junction_times(ext):
+    return [j["t"] for j in ext.extra["constrained_arcs"]["junctions"]]
+
+
+def test_bryson_boundary_arc_from_no_guess(solved):
+    ext, r = solved["bryson_boundary_arc"], R.bryson(0.1)
+    assert ext.converged, ext.reason
+    assert ext.extra["route"] == "transcription" or ext.method == "constrained-arc"
+    assert close(ext.cost, r["cost"]) and close(ext.costate0, r["costate0"])
+    assert close(junction_times(ext), r["switching_times"])
+    rec = ext.extra["constrained_arcs"]
+    assert rec["signs_ok"] and rec["direct_signs_checked"]
+    assert close([j["direct_jump"] for j in rec["junctions"]], r["jumps"], 1e-7)
+    mu = next(a for a in rec["arcs"] if a["kind"] == "boundary")["mu_range"]
+    assert max(abs(v) for v in mu) < 1e-7
+    assert ext.extra["path_constraints"]["satisfied"]
+
+
+def test_bryson_touch_point_from_no_guess(solved):
+    ext, r = solved["bryson_touch_point"], R.bryson(0.2)
+    assert ext.converged, ext.reason
+    assert close(ext.cost, r["cost"]) and close(ext.costate0, r["costate0"])
+    (touch,) = ext.extra["constrained_arcs"]["junctions"]
+    assert touch["kind"] == "touch" and close(touch["t"], 0.5)
+    assert close(touch["jump_multipliers"], [r["jump"]], 1e-7)
+
+
+def test_velocity_limited_min_time_from_no_guess(solved):
+    ext, r = solved["velocity_limited_min_time"], R.velocity_limited(0.5)
+    assert ext.converged, ext.reason
+    assert close(ext.tf, r["tf"]) and close(ext.costate0, r["costate0"])
+    assert close(junction_times(ext), r["switching_times"])
+    rec = ext.extra["constrained_arcs"]
+    assert [a["kind"] for a in rec["arcs"]] == ["free", "boundary", "free"]
+    assert [a["controls"]["u"] for a in rec["arcs"]] == ["bang+", "boundary", "bang-"]
+    mu = next(a for a in rec["arcs"] if a["kind"] == "boundary")["mu_range"]
+    assert close(mu, [r["mu"], r["mu"]], 1e-7)
+    assert close([j["direct_jump"] for j in rec["junctions"]], r["jumps"], 1e-7)
+
+
+def test_mixed_constraint_regulator_from_no_guess(solved):
+    ext, r = solved["mixed_constraint_regulator"], R.mixed_constraint_regulator(2.0)
+    assert ext.converged, ext.reason
+    assert close(ext.cost, r["cost"]) and close(ext.costate0, r["costate0"])
+    assert close(junction_times(ext), r["switching_times"])
+    for t in (0.3, 1.0, 1.7):
+        assert close(ext.state(t), r["state"](t), 1e-7) and close(ext.costate(t), r["costate"](t), 1e-7)
+    # on the boundary the control is the boundary control u = -x/2 (the closed-loop flow reports it)
+    assert close(ext.control(0.5), -ext.state(0.5) / 2, 1e-9)
+
+
+def test_the_dense_trajectory_rides_the_boundary_and_survives_json(solved, tmp_path):
+    ext = solved["bryson_boundary_arc"]
+    t = np.linspace(0.32, 0.68, 7)
+    assert np.allclose(ext.state(t)[:, 0], 0.1, atol=1e-10) and np.allclose(ext.control(t)[:, 0], 0.0, atol=1e-9)
+    for s in (0.1, 0.2, 0.85):
+        assert close(ext.state(s), R.bryson(0.1)["state"](s), 1e-8)
+    path = tmp_path / "e.json"
+    ext.to_json(path)
+    back = pmp_shoot.Extremal.from_json(path, problem=load_problem("bryson_boundary_arc"))
+    assert np.allclose(back.state(t), ext.state(t), atol=1e-12)
+
+
+def test_the_boundary_flow_against_solve_ivp_of_the_closed_loop_equations():
+    """The compiled flow on a boundary arc of the mixed constraint u >= -x/2 (u_b depends on x, so
+    the costate equation carries -H_u du_b/dx) against solve_ivp of the equations written here:
+    x' = -x/2, lambda' = lambda/2 + 5x/4."""
+    fl = HamiltonianFlow(load_problem("mixed_constraint_regulator"))
+    y0 = np.array([0.8, -0.6])
+    r = fl.boundary_flow(0)(y0, 0.0, 1.3)
+    ref = solve_ivp(lambda t, w: [-w[0] / 2, w[1] / 2 + 1.25 * w[0]], (0, 1.3), y0, rtol=1e-12, atol=1e-13)
+    assert r.converged and np.allclose(r.y, ref.y[:, -1], atol=1e-10)
+
+
+def _fd_error(sh, z):
+    r, J = sh(z, jacobian=True)
+    Jn = np.zeros_like(J)
+    for i in range(z.size):
+        h = 1e-6 * max(1.0, abs(z[i]))
+        zp, zm = z.copy(), z.copy()
+        zp[i] += h
+        zm[i] -= h
+        Jn[:, i] = (sh(zp) - sh(zm)) / (2 * h)
+    return float(np.max(np.abs(J - Jn)) / max(1.0, np.max(np.abs(J))))
+
+
+@pytest.mark.parametrize("name", ["bryson_boundary_arc", "bryson_touch_point", "velocity_limited_min_time",
+                                  "mixed_constraint_regulator"])
+def test_the_jacobian_is_exact(solved, name):
+    """dS/dz of the constrained-arc system against central differences, at the solution and at a
+    perturbed point (the jumps' Hessian terms, the junction rows, both flows' variations)."""
+    ext = solved[name]
+    rec = ext.extra["constrained_arcs"]
+    fl = HamiltonianFlow(load_problem(name))
+    sh = ConstrainedShooting(fl, rec["plan"])
+    z = np.asarray(rec["unknowns"])
+    assert sh.size == sh.unknowns
+    assert _fd_error(sh, z) < 1e-6
+    rng = np.random.default_rng(3)
+    assert _fd_error(sh, z + 1e-3 * rng.standard_normal(z.size) * np.maximum(1.0, np.abs(z))) < 1e-6
+
+
+def test_nonlinear_constraint_jumps_use_its_hessian():
+    """A curved constraint (x1 + x1^2/4 <= l): the jump lambda += pi grad g(x) depends on x, and the
+    exact Jacobian carries its Hessian."""
+    x1, x2, u, l = sp.symbols("x1 x2 u l", real=True)
+    pr = Problem(name="curved_wall", states=[x1, x2], controls=[u], dynamics=[x2, u], lagrange=u**2 / 2,
+                 final_time=1, initial=[0, 1], final=[0, -1], parameters={l: 0.1},
+                 state_constraints=[x1 + x1**2 / 4 <= l])
+    sh = ConstrainedShooting(HamiltonianFlow(pr), ["free", {"boundary": 0}, "free"])
+    rng = np.random.default_rng(5)
+    z = sh.vector(np.array([0, 1, -20.0, -6.0]), [0.3, 0.7], None,
+                  [np.array([0.1, 0.0, -20.0, 0.0]), np.array([0.1, 0.0, 20.0, 0.0])], [40.0, 8.0])
+    z = z + 0.01 * rng.standard_normal(z.size)
+    assert _fd_error(sh, z) < 1e-6
+
+
+def test_the_arc_sequence_is_refused_in_one_line_where_ill_posed():
+    pr = load_problem("bryson_boundary_arc")
+    with pytest.raises(StructureError, match="between two free arcs"):
+        parse_constrained(pr, [{"touch": 0}, "free"])
+    with pytest.raises(StructureError, match="two boundary arcs"):
+        parse_constrained(pr, ["free", {"boundary": 0}, {"boundary": 0}, "free"])
+    with pytest.raises(StructureError, match="no path constraint"):
+        parse_constrained(pr, ["free", {"boundary": "x2 <= 3"}, "free"])
+    vel = load_problem("velocity_limited_min_time")
+    with pytest.raises(StructureError, match="order >= 2"):
+        parse_constrained(vel, ["bang+", {"touch": 0}, "bang-"])
+
+
+def test_a_boundary_control_that_is_not_unique_is_refused():
+    x, u1, u2 = sp.symbols("x u1 u2", real=True)
+    pr = Problem(name="two_gains", states=[x], controls=[Control(u1, -1, 1), Control(u2, -1, 1)],
+                 dynamics=[u1 + u2], lagrange=1, final_time=pmp_shoot.free(guess=1), initial=[0], final=[1],
+                 state_constraints=[x <= 2])
+    with pytest.raises(ProblemError, match="not unique"):
+        boundary_arc(pr, 0)
+
+
+def test_a_wrong_structure_is_not_called_converged():
+    """Prescribing a boundary arc where the answer has a touch point (l = 0.2): whatever THE Newton
+    reaches, it is not reported as a converged extremal with the right signs."""
+    from pmp_shoot.shooting.newton import NewtonOptions
+    from pmp_shoot.shooting.solve import solve_formulation
+
+    fl = HamiltonianFlow(load_problem("bryson_touch_point"))
+    sh = ConstrainedShooting(fl, ["free", {"boundary": 0}, "free"])
+    z0 = sh.vector(np.array([0, 1, -4.8, -3.2]), [0.45, 0.55], None,
+                   [np.array([0.2, 0.0, -4.8, 0.0]), np.array([0.2, 0.0, 4.8, 0.0])], [9.6, 0.0])
+    ext, rep = solve_formulation(sh, z0, NewtonOptions(tol=1e-10, max_iter=30, globalization="line-search",
+                                                       fallback=True), method="constrained-arc")
+    if rep.converged:
+        rec = sh.record(rep.z)
+        assert not rec["signs_ok"], rec["checks"]
+
+
+def test_continue_passes_the_touch_to_arc_transition(tmp_path):
+    """The issue's continuation: l from 0.2 to 0.1 on bryson_touch_point; the touch point becomes a
+    boundary arc at l = 1/6 (u(1/2) = 4 - 24 l reaches 0), bracketed within 1e-6, and the end
+    point is the boundary-arc answer at l = 0.1."""
+    from pmp_shoot.cli import main
+
+    out = tmp_path / "run"
+    code = main(["continue", "--model", "bryson_touch_point", "--param", "l", "--from", "0.2", "--to", "0.1",
+                 "--out", str(out), "--quiet"])
+    assert code == 0
+    summ = json.loads((out / "summary.json").read_text())
+    (ev,) = [e for e in summ["events"] if e["kind"] == "touch-to-arc"]
+    lo, hi = ev["bracket"]
+    assert abs(lo - 1 / 6) < 1e-6 and abs(hi - 1 / 6) < 1e-6 and lo <= 1 / 6 + 1e-12
+    last = [json.loads(s) for s in (out / "path.jsonl").read_text().splitlines()][-1]
+    r = R.bryson(0.1)
+    assert abs(last["value"] - 0.1) < 1e-12
+    assert close(last["cost"], r["cost"]) and close(last["costate0"], r["costate0"])
+    assert close([j["t"] for j in last["junctions"]], r["switching_times"])
+
+
+def test_verify_prints_the_checks_and_a_right_or_undecided_verdict(solved, tmp_path, capsys):
+    from pmp_shoot.cli import main
+
+    verdicts = {}
+    for name, ext in solved.items():
+        path = tmp_path / f"{name}.json"
+        ext.to_json(path)
+        code = main(["verify", "--model", name, "--extremal", str(path)])
+        text = capsys.readouterr().out
+        assert "constrained-arc system: |S| =" in text and "verdict:" in text
+        assert "FAIL" not in text
+        verdicts[name] = (code, text.strip().splitlines()[-1])
+    # convex, t_f fixed, every direct-adjoining sign checked: Mangasarian with path constraints
+    for name in ("bryson_boundary_arc", "bryson_touch_point", "mixed_constraint_regulator"):
+        assert verdicts[name][0] == 0 and "global minimum" in verdicts[name][1]
+    # t_f free: no test applies, said so
+    code, line = verdicts["velocity_limited_min_time"]
+    assert code == 1 and "undecided" in line and "t_f is free" in line
