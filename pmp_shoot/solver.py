@@ -399,8 +399,26 @@ def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveO
     checked along a converged result (`check_path_constraints`)."""
     out = _route(problem, start, options=options, parameters=parameters, flow=flow, log=log, stream=stream,
                  notify=notify, transcription=transcription)
-    if problem.path_constraints:
-        check_path_constraints(problem, out)
+    if not problem.path_constraints:
+        return out
+    check_path_constraints(problem, out)
+    opts = options if options is not None else SolveOptions()
+    sol = out.solution
+    if (out.warm_start is None and (opts.strategy or "auto") == "auto" and hasattr(sol, "status")
+            and sol.status is Status.CONSTRAINT_VIOLATED):
+        # the start's extremal crosses a constraint: its boundary arcs and touch points, from a transcription
+        notice = (f"the extremal from the {out.start} violates a path constraint: solving from a transcription, "
+                  "which takes the constraints as they are")
+        (notify or (lambda _: None))(notice)
+        alt = _route(problem, None, options=opts.replace(shipped=False), parameters=parameters, flow=flow, log=log,
+                     stream=stream, notify=notify, transcription=transcription)
+        check_path_constraints(problem, alt)
+        alt.routes = out.routes + alt.routes
+        alt.notice = notice
+        if alt.converged:
+            alt.solution.extra["routes"] = alt.routes
+            alt.solution.extra["first_start"] = {"start": out.start, "reason": sol.reason}
+            return alt
     return out
 
 

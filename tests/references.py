@@ -1031,9 +1031,8 @@ def bryson(l: float = 0.1) -> dict:  # noqa: E741 - the bound's name in Bryson a
     The direct-adjoining costate on a boundary arc is 0 (lambda2 = u = 0 and lambda2' = -lambda1).
     """
     if l >= 0.25:
-        u = lambda t: -2.0
         return {"cost": 2.0, "costate0": [0.0, -2.0], "switching_times": [], "structure": ["inactive"],
-                "control": u, "state": lambda t: np.array([t - t * t, 1 - 2 * t]), "tf": 1.0}
+                "control": lambda t: -2.0, "state": lambda t: np.array([t - t * t, 1 - 2 * t]), "tf": 1.0}
     if l >= 1.0 / 6.0:
         c, b = 4.0 * (1.0 - 4.0 * l), -4.0 + 12.0 * l
 

@@ -21,7 +21,7 @@ import sympy as sp
 import pmp_shoot
 from pmp_shoot import Control, Problem, Status, free, t
 from pmp_shoot.analysis.constraints import VIOLATION_TOL
-from pmp_shoot.errors import InputError, ProblemError
+from pmp_shoot.errors import InputError, ProblemError, StructureError
 
 x1, x2, u, l, m = sp.symbols("x1 x2 u l m", real=True)
 
@@ -115,25 +115,57 @@ def test_a_touching_constraint_is_satisfied_but_active(problem):
 
 
 def test_a_violated_state_constraint_is_a_reported_result(problem):
-    """l = 0.2 < 1/4: the unconstrained extremal crosses the wall on ((1 - sqrt(0.2))/2, (1 + sqrt(0.2))/2);
-    the answer is not "converged" (the true solution has a touch point: not shot yet)."""
-    ext = pmp_shoot.solve(problem, parameters={"l": 0.2})
+    """l = 0.2 < 1/4: the unconstrained extremal crosses the wall on ((1 - sqrt(0.2))/2, (1 + sqrt(0.2))/2).
+    Shot from a guess by Newton alone, it is reported not converged with the violation; with the
+    default strategy the orchestrator then solves from a transcription and finds the touch point
+    (cost 2.24, tests/references.py)."""
+    guess = {"costate0": [0.0, -2.0]}
+    ext = pmp_shoot.solve(problem, guess, parameters={"l": 0.2}, strategy="newton")
     assert not ext.converged and ext.status is Status.CONSTRAINT_VIOLATED
-    assert "violates the state constraint x1 <= l" in ext.reason and "not solved yet" in ext.reason
+    assert "violates the state constraint x1 <= l" in ext.reason and "solve with no guess" in ext.reason
     (a, b), = ext.extra["path_constraints"]["constraints"][0]["violated_on"]
     exact = ((1 - math.sqrt(0.2)) / 2, (1 + math.sqrt(0.2)) / 2)
     spacing = 1.0 / 4000
     assert abs(a - exact[0]) <= spacing and abs(b - exact[1]) <= spacing
     assert abs(ext.extra["path_constraints"]["constraints"][0]["max"] - 0.05) < 1e-8
+    fixed = pmp_shoot.solve(problem, guess, parameters={"l": 0.2})
+    assert fixed.converged and abs(fixed.cost - 2.24) < 1e-8, fixed.reason
+    assert fixed.extra["first_start"]["reason"].startswith("the extremal without path constraints violates")
+
+
+def _mixed_reference(m: float) -> tuple[float, float]:
+    """(exit time, cost) of the wall problem with u + x2 >= -m active at the end (x1 <= l
+    inactive): a free arc u = lambda2 (cubic x1) then the boundary u = -m - x2 (x2 + m decays
+    as e^{-t}); fsolve on x(1) = (0, -1) and u continuous at the junction."""
+    from scipy.optimize import fsolve
+
+    def F(p):
+        l1, l20, t1 = p
+        x2 = 1 + l20 * t1 - l1 * t1**2 / 2
+        x1 = t1 + l20 * t1**2 / 2 - l1 * t1**3 / 6
+        s, a = 1 - t1, x2 + m
+        return [x1 - m * s + a * (1 - math.exp(-s)), -m + a * math.exp(-s) + 1, (l20 - l1 * t1) + m + x2]
+
+    l1, l20, t1 = fsolve(F, [-2.0, -2.0, 0.5], xtol=1e-14)
+    x2 = 1 + l20 * t1 - l1 * t1**2 / 2
+    cost = (l20**3 - (l20 - l1 * t1) ** 3) / (6 * l1) + (x2 + m) ** 2 * (1 - math.exp(-2 * (1 - t1))) / 4
+    return float(t1), float(cost)
 
 
 def test_a_violated_mixed_constraint_is_a_reported_result(problem):
-    """u + x2 >= -2.5 with u = -2, x2 = 1 - 2t: violated where t > 3/4."""
-    ext = pmp_shoot.solve(problem, parameters={"l": 0.3, "m": 2.5})
+    """u + x2 >= -2.5 with u = -2, x2 = 1 - 2t: violated where t > 3/4 (Newton from a guess); from
+    no guess the boundary arc of the mixed constraint, against an fsolve of its two arcs."""
+    ext = pmp_shoot.solve(problem, {"costate0": [0.0, -2.0]}, parameters={"l": 0.3, "m": 2.5}, strategy="newton")
     assert not ext.converged and ext.status is Status.CONSTRAINT_VIOLATED
     assert "mixed constraint" in ext.reason
     (a, b), = ext.extra["path_constraints"]["constraints"][1]["violated_on"]
     assert abs(a - 0.75) <= 1.0 / 4000 and b == 1.0
+    t1, cost = _mixed_reference(2.5)
+    ext = pmp_shoot.solve(problem, parameters={"l": 0.3, "m": 2.5})
+    assert ext.converged, ext.reason
+    assert abs(ext.cost - cost) < 1e-8
+    (entry,) = ext.extra["constrained_arcs"]["junctions"]
+    assert entry["kind"] == "entry" and abs(entry["t"] - t1) < 1e-8
 
 
 def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path, capsys):
@@ -145,11 +177,9 @@ def test_commands_that_do_not_take_constraints_yet_refuse_them(problem, tmp_path
                      "    state_constraints=[x1 <= l])\n")
     from pmp_shoot.cli import main
 
-    ext = tmp_path / "e.json"
-    ext.write_text("{}")
     for argv in (["atlas", "--model", str(model), "--grid", "l=0.1:0.3:3", "--out", str(tmp_path / "atlas")],
-                 ["continue", "--model", str(model), "--param", "l", "--from", "0.2", "--to", "0.1",
-                  "--out", str(tmp_path / "path")]):
+                 ["continue", "--model", str(model), "--param", "l", "--from", "0.2", "--to", "0.1", "--regularized",
+                  "u", "--out", str(tmp_path / "path")]):
         code = main(argv)
         err = capsys.readouterr().err
         assert code == 2 and "does not take state or mixed constraints yet" in err, (argv, err)
@@ -220,7 +250,15 @@ def test_the_transcription_takes_a_mixed_constraint(problem):
     assert np.max(c) <= 1e-7 and tr.cost > 2.0 + 1e-3
 
 
-def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem):
+def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem, monkeypatch):
+    """Where the constrained-arc shooting cannot be set up (here made to fail), the unconstrained
+    extremal the other routes find is reported not converged, naming the transcription's answer."""
+    import pmp_shoot.direct.warmstart as ws
+
+    def broken(*a, **k):
+        raise StructureError("constrained-arc shooting disabled for this test")
+
+    monkeypatch.setattr(ws, "shoot_constrained", broken)
     ext = pmp_shoot.solve(problem, parameters={"l": 0.1})
     assert not ext.converged
     rec = ext.extra["path_constraints"]["transcription"]
@@ -234,17 +272,19 @@ def test_solve_names_the_transcriptions_answer_when_it_cannot_shoot_it(problem):
 
 @pytest.mark.parametrize("lv, inactive", [(0.3, True), (0.25, False)])
 def test_verify_a_minimum_that_satisfies_its_constraints(problem, lv, inactive):
-    """Without the wall the problem is LQ with no conjugate point (a local minimum by the Jacobi
-    test); satisfying x1 <= l it is one with the wall too."""
+    """l = 0.3: inactive, the LQ problem without the wall has no conjugate point (a local minimum
+    by the Jacobi test), and is one with the wall too.  l = 0.25: the wall is touched at t = 1/2
+    with a zero jump; the transcription sees the contact and the extremal is shot as a touch point
+    (a convex problem, every sign checked: Mangasarian's global minimum)."""
     ext = pmp_shoot.solve(problem, parameters={"l": lv})
     rep = pmp_shoot.verify(ext)
     assert rep.ok, rep.summary
     assert rep.path_constraints["satisfied"] and rep.path_constraints["inactive"] is inactive
-    assert ("inactive along the extremal" if inactive else "one touches its boundary") in rep.summary
+    assert ("inactive along the extremal" if inactive else "global minimum") in rep.summary
 
 
 def test_verify_a_violated_constraint_applies_no_test(problem):
-    ext = pmp_shoot.solve(problem, parameters={"l": 0.2})
+    ext = pmp_shoot.solve(problem, {"costate0": [0.0, -2.0]}, parameters={"l": 0.2}, strategy="newton")
     rep = pmp_shoot.verify(ext)
     assert not rep.ok and rep.test.startswith("none") and "violates the state constraint" in rep.summary
     assert rep.conjugate_points is None and rep.ssc is None

@@ -69,4 +69,5 @@ def violation_reason(report: dict[str, Any]) -> str:
     a, b = bad["violated_on"][0]
     where = f"at t = {a:.6g}" if a == b else f"on [{a:.6g}, {b:.6g}]"
     return (f"the extremal without path constraints violates the {bad['kind']} constraint {bad['text']} {where} "
-            f"(max {bad['max']:.3g} at t = {bad['t_max']:.6g}): boundary arcs and touch points are not solved yet")
+            f"(max {bad['max']:.3g} at t = {bad['t_max']:.6g}): it is not an extremal of the constrained problem "
+            "(its boundary arcs and touch points are solved from a transcription: solve with no guess)")
