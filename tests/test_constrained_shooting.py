@@ -141,18 +141,39 @@ def test_the_jacobian_is_exact(solved, name):
 
 
 def test_nonlinear_constraint_jumps_use_its_hessian():
-    """A curved constraint (x1 + x1^2/4 <= l): the jump lambda += pi grad g(x) depends on x, and the
-    exact Jacobian carries its Hessian."""
+    """A curved constraint x1 + x1^2/4 <= l (order 2: g' = (1 + x1/2) x2, g'' holds u): the jump
+    lambda += pi_0 grad g + pi_1 grad g' depends on x; its value against the gradients written
+    here, its derivatives against central differences (no flow is compiled: the junction
+    functions need only the derivation)."""
+    from types import SimpleNamespace
+
+    from pmp_shoot.problem.derivation import derive
+    from pmp_shoot.shooting.constrained import _Functions, costate_jump
+
     x1, x2, u, l = sp.symbols("x1 x2 u l", real=True)
     pr = Problem(name="curved_wall", states=[x1, x2], controls=[u], dynamics=[x2, u], lagrange=u**2 / 2,
                  final_time=1, initial=[0, 1], final=[0, -1], parameters={l: 0.1},
                  state_constraints=[x1 + x1**2 / 4 <= l])
-    sh = ConstrainedShooting(HamiltonianFlow(pr), ["free", {"boundary": 0}, "free"])
+    c = pr.path_constraints[0]
+    assert c.order == 2
+    flow_like = SimpleNamespace(derivation=derive(pr), values={"l": 0.1}, problem=pr, n=2)
+    jump = costate_jump(_Functions(list(c.derivatives[:2]), flow_like, hessians=True), 2, 1)
     rng = np.random.default_rng(5)
-    z = sh.vector(np.array([0, 1, -20.0, -6.0]), [0.3, 0.7], None,
-                  [np.array([0.1, 0.0, -20.0, 0.0]), np.array([0.1, 0.0, 20.0, 0.0])], [40.0, 8.0])
-    z = z + 0.01 * rng.standard_normal(z.size)
-    assert _fd_error(sh, z) < 1e-6
+    y, pi = rng.standard_normal(4), rng.standard_normal(2)
+    out, dy, dpi = jump(y, pi)
+    grad_g = np.array([1 + y[0] / 2, 0.0])
+    grad_g1 = np.array([y[1] / 2, 1 + y[0] / 2])
+    assert np.allclose(out[:2], y[:2]) and np.allclose(out[2:] - y[2:], pi[0] * grad_g + pi[1] * grad_g1, atol=1e-14)
+    h = 1e-6
+    for j in range(4):
+        e = np.zeros(4)
+        e[j] = h
+        assert np.allclose(dy[:, j], (jump(y + e, pi)[0] - jump(y - e, pi)[0]) / (2 * h), atol=1e-8)
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = h
+        assert np.allclose(dpi[:, j], (jump(y, pi + e)[0] - jump(y, pi - e)[0]) / (2 * h), atol=1e-8)
+    assert np.abs(dy[2:, :2]).max() > 0.1          # the Hessian terms are there (and tested above)
 
 
 def test_the_arc_sequence_is_refused_in_one_line_where_ill_posed():
@@ -233,3 +254,66 @@ def test_verify_prints_the_checks_and_a_right_or_undecided_verdict(solved, tmp_p
     # t_f free: no test applies, said so
     code, line = verdicts["velocity_limited_min_time"]
     assert code == 1 and "undecided" in line and "t_f is free" in line
+
+
+def _goddard_direct(N: int) -> dict:
+    """Goddard's rocket with v <= 0.1 by a plain casadi/IPOPT transcription written here (RK4 on N
+    equal steps of a free t_f, piecewise-constant u, one SX step function mapped over the grid):
+    max r(t_f); the control and speed on the grid."""
+    import casadi as ca
+
+    Tmax, A, k, b, vmax = 3.5, 310.0, 500.0, 2.0, 0.1
+    x, u, h = ca.SX.sym("x", 3), ca.SX.sym("u"), ca.SX.sym("h")
+
+    def f(x, u):
+        D = A * x[1] ** 2 * ca.exp(-k * (x[0] - 1))
+        return ca.vertcat(x[1], (Tmax * u - D) / x[2] - 1 / x[0] ** 2, -b * Tmax * u)
+
+    k1 = f(x, u)
+    k2 = f(x + h / 2 * k1, u)
+    k3 = f(x + h / 2 * k2, u)
+    k4 = f(x + h * k3, u)
+    step = ca.Function("step", [x, u, h], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)]).map(N)
+    X, U, T = ca.SX.sym("X", 3, N + 1), ca.SX.sym("U", 1, N), ca.SX.sym("T")
+    defects = step(X[:, :-1], U, T / N) - X[:, 1:]
+    w = ca.vertcat(ca.vec(X), ca.vec(U), T)
+    g = ca.vertcat(ca.vec(defects), X[:, 0] - ca.DM([1, 0, 1]), X[2, N] - 0.6)
+    lbw = np.concatenate([np.tile([0.5, -np.inf, 0.1], N + 1), np.zeros(N), [0.05]])
+    ubw = np.concatenate([np.tile([np.inf, vmax, 1.0], N + 1), np.ones(N), [1.0]])
+    w0 = np.concatenate([np.tile([1.0, 0.05, 0.8], N + 1), 0.5 * np.ones(N), [0.2]])
+    solver = ca.nlpsol("goddard", "ipopt", {"x": w, "f": -X[0, N], "g": g},
+                       {"print_time": False, "ipopt": {"print_level": 0, "tol": 1e-12, "max_iter": 3000}})
+    sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=0, ubg=0)
+    assert solver.stats()["success"], solver.stats()["return_status"]
+    wv = np.asarray(sol["x"]).ravel()
+    Xv = wv[:3 * (N + 1)].reshape(N + 1, 3)
+    return {"rf": float(Xv[-1, 0]), "tf": float(wv[-1]), "u": wv[3 * (N + 1):-1], "v": Xv[:, 1]}
+
+
+def test_goddard_bang_singular_boundary_coast_against_a_direct_reference():
+    """Issue 19's ascent-type problem: the structure bang, singular, boundary arc, coast in one
+    extremal, solved from no guess; r(t_f) against a plain casadi RK4 transcription at N = 500
+    and 1000, Richardson-extrapolated (its error converges as h^2 here: the N = 500 and 1000 values
+    differ by 1.7e-8), t_f to the references' own spread (6e-5), the junctions against where the
+    fine reference's control leaves 1, its speed reaches and leaves v_max and its control drops to
+    0 (to a few steps), every sign check passed."""
+    ext = pmp_shoot.solve(load_problem("goddard_max_speed"))
+    assert ext.converged, ext.reason
+    coarse, fine = _goddard_direct(500), _goddard_direct(1000)
+    gap = abs(fine["rf"] - coarse["rf"])
+    extrapolated = fine["rf"] + (fine["rf"] - coarse["rf"]) / 3
+    assert abs(-ext.cost - extrapolated) <= max(0.3 * gap, 1e-9), (ext.cost, extrapolated, gap)
+    assert abs(ext.tf - fine["tf"]) <= 2 * max(abs(fine["tf"] - coarse["tf"]), 1e-6)
+    rec = ext.extra["constrained_arcs"]
+    assert [a["controls"]["u"] for a in rec["arcs"]] == ["bang+", "singular", "boundary", "bang-"]
+    assert rec["signs_ok"]
+    h = fine["tf"] / 1000
+    t = np.arange(1000) * h
+    u, v = fine["u"], fine["v"]
+    leave_full = t[np.argmax(u < 0.99)]
+    on = np.flatnonzero(v[:-1] >= 0.1 - 1e-7)
+    coast = t[np.argmax((t > 0.08) & (u < 1e-3))]
+    times = [j["t"] for j in rec["junctions"]]
+    for ours, ref in zip(times, [leave_full, t[on[0]], t[on[-1]] + h]):
+        assert abs(ours - ref) <= 4 * h, (times, leave_full, t[on[0]], t[on[-1]])
+    assert abs(rec["arcs"][-1]["t0"] - coast) <= 4 * h

@@ -42,6 +42,7 @@ Nodal controls are read as the piecewise-constant control on the dual cells
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -301,25 +302,36 @@ def detect_structure(tr: Transcription, *, flow: FlowSource = None, bound_tol: f
     times = tr.control_times
     cache: dict[str, Any] = {}
     controls = []
+    constraints = constrained_structure(tr)
     for i, law in enumerate(d.laws):
         name = pr.control_names[i]
         lo, hi = float(tr.lower[i]), float(tr.upper[i])
+        boundary = _boundary_intervals(pr, constraints, i)
+        on_boundary = np.zeros(len(tr.controls), bool)
+        for a, b in boundary:
+            on_boundary[int(np.searchsorted(edges, a - 1e-12)):int(np.searchsorted(edges, b - 1e-12))] = True
         if law.kind == "bang":
-            def feedback(i: int = i) -> np.ndarray | None:
+            def feedback(i: int = i, on_boundary: np.ndarray = on_boundary) -> np.ndarray | None:
                 fl = _resolve(flow, cache)
-                return None if fl is None else singular_feedback(tr, fl, i)
+                if fl is None:
+                    return None
+                f = np.array(singular_feedback(tr, fl, i), float)
+                f[on_boundary] = tr.controls[on_boundary, i]       # the boundary control: not a singular test
+                return f
 
             sig = tr.switching[:, i] if tr.switching.size else None
             kw = dict(name=name, bound_tol=bound_tol, min_singular=min_singular, refine=refine,
                       singular_depth=singular_depth, feedback=feedback if flow is not None else None,
                       feedback_tol=feedback_tol)
-            cs = detect_control(edges, tr.controls[:, i], lo, hi, sig, **kw)
+            cs = _with_boundary_arcs(detect_control(edges, tr.controls[:, i], lo, hi, sig, **kw), boundary,
+                                     8 * float(tr.h), tr.controls[:, i], edges, feedback, hi - lo)
             failed = [a for a in cs.singular_arcs if a not in cs.verified_singular_arcs]
             if verified_only and cs.feedback_tol is not None and failed:
                 mask = np.zeros(len(tr.controls), bool)
                 for a in failed:
                     mask[int(np.searchsorted(edges, a.t0 - 1e-12)):int(np.searchsorted(edges, a.t1 - 1e-12))] = True
-                cs = detect_control(edges, tr.controls[:, i], lo, hi, sig, not_singular=mask, **kw)
+                cs = _with_boundary_arcs(detect_control(edges, tr.controls[:, i], lo, hi, sig, not_singular=mask, **kw),
+                                         boundary, 8 * float(tr.h), tr.controls[:, i], edges, feedback, hi - lo)
             controls.append(cs)
         else:
             def saturation(i: int = i) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -332,7 +344,71 @@ def detect_structure(tr: Transcription, *, flow: FlowSource = None, bound_tol: f
                 up = [k for k in ev if d.events[k].kind == "upper"]
                 return (E[:, low[0]] if low else None), (E[:, up[0]] if up else None)
 
-            controls.append(detect_smooth_control(edges, tr.controls[:, i], lo, hi, name=name, bound_tol=bound_tol,
-                                                  times=times, saturation=saturation if flow is not None else None))
+            cs = detect_smooth_control(edges, tr.controls[:, i], lo, hi, name=name, bound_tol=bound_tol,
+                                       times=times, saturation=saturation if flow is not None else None)
+            controls.append(_cut(cs, boundary, 8 * float(tr.h)))
     return Structure(controls, float(tr.tf), source=f"transcription (N = {tr.grid}, {tr.control_scheme} controls)",
-                     grid=int(tr.grid), constraints=constrained_structure(tr))
+                     grid=int(tr.grid), constraints=constraints)
+
+
+def _boundary_intervals(problem: Any, constraints: list, control: int) -> list[tuple[float, float]]:
+    """The boundary arcs [t0, t1] of the path constraints whose boundary control is ``control``
+    (the top derivative, or the mixed constraint, depends on it)."""
+    out = []
+    for cs in constraints:
+        c = next(p for p in problem.path_constraints if p.text == cs.text)
+        if c.control_gradient[control] != 0:
+            out += [(float(a.t0), float(a.t1)) for a in cs.arcs if a.kind == "boundary"]
+    return sorted(out)
+
+
+def _with_boundary_arcs(cs: ControlStructure, intervals: list[tuple[float, float]], min_length: float,
+                        u: np.ndarray | None = None, edges: np.ndarray | None = None,
+                        feedback: Callable[[], np.ndarray | None] | None = None, width: float = 1.0
+                        ) -> ControlStructure:
+    """The control's arcs with its boundary arcs cut in (kind "boundary"): on a boundary arc the
+    control is the constraint's, whatever its values look like; pieces of other kinds shorter than
+    ``min_length`` beside one are absorbed into it.  With ``u``, ``edges`` and ``feedback``, the
+    singular pieces' feedback test is made again on the piece itself (the middle half of the
+    piece, as `detect_control` does: the transcription smears the junction with the boundary)."""
+    if not intervals:
+        return cs
+    cs = _cut(cs, intervals, min_length)
+    f = feedback() if callable(feedback) and u is not None and any(a.kind == "singular" for a in cs.arcs) else None
+    if f is not None:
+        for a in cs.arcs:
+            if a.kind == "singular" and a.feedback_rms is not None:
+                ia, ib = int(np.searchsorted(edges, a.t0 - 1e-12)), int(np.searchsorted(edges, a.t1 - 1e-12))
+                q = slice(ia + (ib - ia) // 4, ib - (ib - ia) // 4)
+                d = (u[q] - np.asarray(f, float)[q]) / (0.5 * width)
+                a.feedback_rms = float(np.sqrt(np.mean(d * d))) if d.size else None
+    return cs
+
+
+def _cut(cs: ControlStructure, intervals: list[tuple[float, float]], min_length: float) -> ControlStructure:
+    arcs: list[ControlArc] = []
+    for arc in cs.arcs:
+        pieces = [(arc.t0, arc.t1)]
+        for a, b in intervals:
+            pieces = [p for lo, hi in pieces for p in ((lo, min(hi, a)), (max(lo, b), hi)) if p[1] > p[0]]
+        for lo, hi in pieces:
+            arcs.append(dataclasses.replace(arc, t0=lo, t1=hi))
+    for a, b in intervals:
+        arcs.append(ControlArc("boundary", a, b, t0_source="path constraint", t1_source="path constraint"))
+    arcs.sort(key=lambda x: x.t0)
+    kept: list[ControlArc] = []
+    for arc in arcs:
+        if arc.kind != "boundary" and arc.t1 - arc.t0 < min_length and len(arcs) > 1:
+            nb = [x for x in (kept[-1] if kept else None,) if x is not None and x.kind == "boundary"]
+            if nb:
+                nb[0].t1 = arc.t1
+                continue
+            nxt = arcs[arcs.index(arc) + 1] if arcs.index(arc) + 1 < len(arcs) else None
+            if nxt is not None and nxt.kind == "boundary":
+                nxt.t0 = arc.t0
+                continue
+        if kept and kept[-1].kind == arc.kind and arc.kind != "boundary":
+            kept[-1].t1 = arc.t1
+            continue
+        kept.append(arc)
+    return dataclasses.replace(cs, arcs=kept)

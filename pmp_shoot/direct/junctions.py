@@ -19,6 +19,7 @@ constrained structure would start from; the accuracy is the grid's (Heun: second
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -117,12 +118,15 @@ def constrained_structure(tr: Transcription, *, tol: float = ACTIVE_TOL, band: f
     return out
 
 
-def constrained_plan(st: Structure, problem: Any, h: float) -> tuple[list[dict], list[float]]:
+def constrained_plan(st: Structure, problem: Any, h: float, singular: Sequence[int] = ()
+                     ) -> tuple[list[dict], list[float]]:
     """The arc sequence of constrained-arc shooting (`pmp_shoot.shooting.constrained`) that a
     transcription's structure shows, and its arc end times: the boundary arcs and touch points of
     ``st.constraints``, the free arcs between them cut where a bang control switches (switches
-    within 3 ``h`` of a junction are the junction's own), each control's kind on a free arc read at
-    its middle (bang+ / bang-, else free).  StructureError if no constraint is active."""
+    within 8 ``h`` of a junction are the junction's own), each control's kind on a free arc read at
+    its middle (bang+ / bang-; singular for the controls in ``singular`` whose singular arc it is;
+    else free); a control's arc ends within 8 h of a constraint's junction are that junction.
+    StructureError if no constraint is active."""
     names = problem.control_names
     texts = [c.text for c in problem.path_constraints]
     marks: list[tuple[float, float, str, int]] = []        # (t0, t1, "boundary" | "touch", constraint)
@@ -137,15 +141,18 @@ def constrained_plan(st: Structure, problem: Any, h: float) -> tuple[list[dict],
         raise StructureError("no path constraint is active in the transcription")
     marks.sort()
     junction_times = [t for m in marks for t in ((m[0],) if m[2] == "touch" else (m[0], m[1]))]
-    switches = sorted(t for c in st.controls for t in c.switching_times
-                      if all(abs(t - s) > 3 * h for s in junction_times)
+    ends = {a.t1 for j, c in enumerate(st.controls) for a in c.arcs[:-1]
+            if a.bang or a.kind == "singular" and j in singular
+            or c.arcs[c.arcs.index(a) + 1].kind == "singular" and j in singular}
+    switches = sorted(t for t in ends if all(abs(t - s) > 8 * h for s in junction_times)
                       and not any(m[2] == "boundary" and m[0] < t < m[1] for m in marks))
 
     def kinds_at(t: float) -> dict:
         out = {}
-        for name, c in zip(names, st.controls):
+        for j, (name, c) in enumerate(zip(names, st.controls)):
             arc = next((a for a in c.arcs if a.t0 <= t <= a.t1), None)
-            out[name] = arc.kind if arc is not None and arc.kind in ("bang+", "bang-") else "free"
+            kind = arc.kind if arc is not None else "free"
+            out[name] = kind if kind in ("bang+", "bang-") or kind == "singular" and j in singular else "free"
         return out
 
     items: list[dict] = []

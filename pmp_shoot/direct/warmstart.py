@@ -151,7 +151,8 @@ def shoot_constrained(flow: HamiltonianFlow, tr: Transcription, st: Structure,
     the junction times and the node values from the transcription (the costate just before an
     entry or a touch point, just after an exit: the two conventions agree off the boundary), the
     jump multipliers from 0."""
-    items, times = constrained_plan(st, flow.problem, tr.h)
+    singular = [j for j, kind in enumerate(flow.law_kinds) if kind == "bang" and flow.singular_order(j) > 0]
+    items, times = constrained_plan(st, flow.problem, tr.h, singular)
     sh = ConstrainedShooting(flow, items)
     nu = tr.nu if np.size(tr.nu) == sh.layout.multipliers else None
     side = {}

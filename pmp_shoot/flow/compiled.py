@@ -36,7 +36,7 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import PmpError
-from ..problem import codegen, derivation, laws, singular, statement
+from ..problem import algebra, codegen, constraints, derivation, laws, singular, statement
 from ..problem.derivation import derive
 from ..problem.statement import Problem
 
@@ -57,7 +57,8 @@ _LOADED: dict[str, ModuleType] = {}
 _WARNED: set[str] = set()
 _PRIVATE: list[Path] = []
 #: the sources that turn a problem into code, as imported: part of the cache key
-_GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen, laws))
+_GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen, laws, algebra,
+                                                             constraints))
 
 
 def _law_sources(problem: Problem) -> str:

@@ -32,6 +32,7 @@ from typing import Any
 import sympy as sp
 
 from ..errors import ProblemError
+from .algebra import expand
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,7 @@ def _split(item: Any, what: str) -> tuple[sp.Expr, str, str]:
         g = e
     else:
         raise ProblemError(f"{what} {rel!r}: not a relation or expression")
-    return sp.expand(g), str(rel if isinstance(e, sp.core.relational.Relational) else f"{e} <= 0"), msg
+    return expand(g), str(rel if isinstance(e, sp.core.relational.Relational) else f"{e} <= 0"), msg
 
 
 def _order(g: sp.Expr, name: str, text: str, states: Sequence[sp.Symbol], dynamics: Sequence[sp.Expr],
@@ -93,7 +94,7 @@ def _order(g: sp.Expr, name: str, text: str, states: Sequence[sp.Symbol], dynami
     derivs = [g]
     u = set(controls)
     for q in range(1, len(states) + 2):
-        d = sp.expand(sum(sp.diff(derivs[-1], s) * f for s, f in zip(states, dynamics)))
+        d = expand(sum(sp.diff(derivs[-1], s) * f for s, f in zip(states, dynamics)))
         derivs.append(d)
         if d.free_symbols & u:
             return q, tuple(derivs)

@@ -39,6 +39,7 @@ from typing import Any, Literal, TypeVar
 import sympy as sp
 
 from ..errors import ProblemError
+from .algebra import expand
 from .laws import BallLaw, Bang, ControlLaw, DeadZone, Event, Smooth, is_law_class, registered_law
 from .statement import Problem
 
@@ -68,9 +69,9 @@ class Derivation:
         self.nu = tuple(sp.Symbol(f"nu{k + 1}", real=True) for k in range(len(problem.terminal_manifold)))
         self.smooth_lagrange, self.l1_terms, self.norm_terms = self._split_cost()
         drift = sum(lk * fk for lk, fk in zip(self.lam, problem.dynamics))
-        self.hamiltonian = sp.expand(drift - problem.lagrange)
+        self.hamiltonian = expand(drift - problem.lagrange)
         #: H without the L1 and norm terms of the cost (the part the switching functions come from)
-        self.smooth_hamiltonian = sp.expand(drift - self.smooth_lagrange)
+        self.smooth_hamiltonian = expand(drift - self.smooth_lagrange)
         self.state_equations = tuple(problem.dynamics)
         self.costate_equations = tuple(sp.simplify(-sp.diff(self.smooth_hamiltonian, xk)) for xk in self.x)
         #: d2H/du2 of the smooth controls where it depends on y (checked along extremals), else None
@@ -101,7 +102,7 @@ class Derivation:
         field = self.field
         if substitutions:
             field = tuple(sp.sympify(e).xreplace(substitutions) for e in field)
-        return sp.expand(sum(sp.diff(expr, yi) * fi for yi, fi in zip(self.y, field)))
+        return expand(sum(sp.diff(expr, yi) * fi for yi, fi in zip(self.y, field)))
 
     @cached_property
     def smooth_substitutions(self) -> dict[sp.Symbol, sp.Expr]:
@@ -116,14 +117,14 @@ class Derivation:
         us = set(self.u)
         balls = {frozenset(b.symbols): k for k, b in enumerate(pr.balls)}
         smooth, l1, norms = sp.Integer(0), {}, {}
-        for term in sp.Add.make_args(sp.expand(pr.lagrange)):
+        for term in sp.Add.make_args(expand(pr.lagrange)):
             coeff, rest = term.as_independent(*us, *self.x)
             if isinstance(rest, sp.Abs) and rest.args[0] in us:
                 j = self.u.index(rest.args[0])
                 l1[j] = l1.get(j, 0) + coeff
                 continue
             if isinstance(rest, sp.Pow) and rest.exp == sp.Rational(1, 2):
-                squares = sp.Add.make_args(sp.expand(rest.base))
+                squares = sp.Add.make_args(expand(rest.base))
                 syms = [sq.base for sq in squares if isinstance(sq, sp.Pow) and sq.exp == 2 and sq.base in us]
                 if len(syms) == len(squares) and frozenset(syms) in balls:
                     k = balls[frozenset(syms)]
@@ -206,7 +207,7 @@ class Derivation:
         if not (float(lo.subs(vals)) < 0 < float(hi.subs(vals))):
             raise ProblemError(f"{pr.name}: the L1 cost of {self.u[j]} needs bounds lower < 0 < upper "
                                f"(got [{lo}, {hi}]; for {self.u[j]} >= 0 write the cost as c*{self.u[j]})")
-        events = (Event(j, "upper", sp.expand(phi - c)), Event(j, "lower", sp.expand(phi + c)))
+        events = (Event(j, "upper", expand(phi - c)), Event(j, "lower", expand(phi + c)))
         return DeadZone(j, pr.control_names[j], phi, lo, hi, y=self.y, own_events=events, weight=c)
 
     def _ball_laws(self, k: int, ball) -> dict[int, BallLaw]:
@@ -300,9 +301,9 @@ class Derivation:
             w = sp.simplify(sol[0][a])
             events = []
             if lo != -sp.oo:
-                events.append(Event(j, "lower", sp.expand(w - lo)))
+                events.append(Event(j, "lower", expand(w - lo)))
             if hi != sp.oo:
-                events.append(Event(j, "upper", sp.expand(w - hi)))
+                events.append(Event(j, "upper", expand(w - hi)))
             laws[j] = Smooth(j, c.name, sp.simplify(sp.diff(H, a)), lo, hi, w, y=self.y, own_events=tuple(events),
                              hessian=hess[r, r] if depends else None)
 
@@ -339,7 +340,7 @@ class Derivation:
             else:
                 rhs = -sp.diff(pr.mayer, xi) + sum(nk * sp.diff(psi, xi) for nk, psi
                                                    in zip(self.nu, pr.terminal_manifold))
-                out.append(TerminalCondition("transversality", i, sp.expand(li - rhs),
+                out.append(TerminalCondition("transversality", i, expand(li - rhs),
                                              f"{li}(t_f) = {sp.sstr(rhs)}"))
         for k, psi in enumerate(pr.terminal_manifold):
             out.append(TerminalCondition("manifold", k, psi, f"psi{k + 1} = {sp.sstr(psi)} = 0"))

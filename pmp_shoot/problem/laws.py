@@ -38,6 +38,7 @@ from typing import Any, ClassVar, Literal
 import sympy as sp
 
 from ..errors import ProblemError
+from .algebra import expand
 
 EventKind = Literal["switch", "lower", "upper", "on"]
 
@@ -129,7 +130,7 @@ class ControlLaw:
 
 
 def _event(law_index: int, kind: str, expr: sp.Expr) -> Event:
-    return Event(law_index, kind, sp.expand(expr))
+    return Event(law_index, kind, expand(expr))
 
 
 @dataclass(frozen=True)
@@ -277,7 +278,7 @@ class BallLaw(ControlLaw):
         delta = sp.Float(self.SMOOTHING * width)
         squares = sum(s ** 2 for s in self.symbols)
         return lagrange.replace(lambda e: isinstance(e, sp.Pow) and e.exp == sp.Rational(1, 2)
-                                and sp.expand(e.base - squares) == 0,
+                                and expand(e.base - squares) == 0,
                                 lambda e: sp.sqrt(squares + delta ** 2) - delta)
 
     def transcription_bias(self, width: float) -> sp.Expr:

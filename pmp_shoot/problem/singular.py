@@ -42,6 +42,7 @@ from functools import cached_property
 import sympy as sp
 
 from ..errors import ProblemError
+from .algebra import expand
 from .derivation import Derivation
 
 
@@ -113,17 +114,20 @@ def analyze(derivation: Derivation, control: int | str, max_order: int = 4) -> S
         raise SingularArcError(f"{names[i]} is a smooth control: singular arcs are arcs of bang controls")
     ui = derivation.u[i]
     subs = derivation.smooth_substitutions
-    ders = [sp.expand(law.switching)]
+    ders = [expand(law.switching)]
     for k in range(1, 2 * max_order + 1):
         ders.append(derivation.lie_derivative(ders[-1], subs))
-        coeff = sp.simplify(sp.diff(ders[-1], ui))
+        raw = sp.diff(ders[-1], ui)
+        coeff = sp.simplify(raw)
+        if coeff.has(sp.exp):       # simplify's form may split exp(a + b) (`pmp_shoot.problem.algebra`)
+            coeff = expand(raw)
         if coeff != 0:
             if k % 2 == 1:
                 raise SingularArcError(f"{names[i]} appears first in the odd derivative {k} of its "
                                        f"switching function (coefficient {coeff})")
             if sp.simplify(sp.diff(ders[-1], ui, 2)) != 0:
                 raise SingularArcError(f"derivative {k} of phi_{names[i]} is not affine in {names[i]}")
-            arc = SingularArc(derivation, i, tuple(ders), k // 2, sp.expand(ders[-1].subs(ui, 0)), coeff)
+            arc = SingularArc(derivation, i, tuple(ders), k // 2, expand(ders[-1].subs(ui, 0)), coeff)
             cache[key] = arc
             return arc
     raise SingularArcError(f"{names[i]} does not appear in the first {2 * max_order} derivatives of its "

@@ -43,7 +43,7 @@ import sympy as sp
 from ..errors import InputError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
 from ..problem.boundary import multiplier_series
-from ..problem.codegen import MODE_STANDARD
+from ..problem.codegen import MODE_SINGULAR, MODE_STANDARD
 from .arcspec import parse_arc
 from .assembly import ArcMode, Assembly, Jump, Layout, Piece
 from .formulations import Formulation, Segment
@@ -72,12 +72,14 @@ class Junction:
     """The equations at t_k (1-based ``time``) between arcs k and k + 1."""
 
     time: int
-    kind: str                   # "entry" | "exit" | "touch" | "switch"
+    kind: str                   # "entry" | "exit" | "touch" | "switch" | "singular"
     index: int                  # path constraint (entry, exit, touch) or control (switch)
     rows: int
     jumps: int
 
     def label(self, problem: Any) -> str:
+        if self.kind == "singular":
+            return f"t{self.time}: entry of a singular arc of {problem.control_names[self.index]}"
         if self.kind == "switch":
             return f"t{self.time}: phi_{problem.control_names[self.index]} = 0 (switch)"
         return f"t{self.time}: {self.kind} of {problem.path_constraints[self.index].text}"
@@ -141,6 +143,8 @@ class _Functions:
     """Numeric values and gradients (in y) of symbolic junction functions of (y, u, p)."""
 
     def __init__(self, exprs: Sequence[sp.Expr], flow: HamiltonianFlow, hessians: bool = False) -> None:
+        """``flow``: a `HamiltonianFlow` (or anything with its ``derivation``, ``values``,
+        ``problem`` and ``n``: no compiled kernel is used)."""
         d = flow.derivation
         y, u, p = list(d.y), list(d.u), list(d.p)
         E = sp.Matrix(list(exprs))
@@ -164,6 +168,25 @@ class _Functions:
     def hessians(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         n = self.ny // 2
         return np.asarray(self._h(*y, *u, *self.p), float).reshape(self.count, n, n)
+
+
+def costate_jump(fns: _Functions, n: int, m: int) -> Callable:
+    """y(t+) = y(t-) + (0, sum_k pi_k grad g^(k)(x)) and its derivatives in y(t-) (the Hessians of
+    the g^(k) in the state columns) and in pi, for the junction functions ``fns`` (g^(k), k < q)."""
+    ny = 2 * n
+    u0 = np.zeros(m)
+
+    def jump(y: np.ndarray, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        _, G = fns(y, u0)
+        grads = G[:, :n]                                    # (q, n): grad_x g^(k)
+        out = y.copy()
+        out[n:] += pi @ grads
+        dy = np.eye(ny)
+        dy[n:, :n] += np.tensordot(pi, fns.hessians(y, u0), axes=1)
+        dpi = np.zeros((ny, len(pi)))
+        dpi[n:, :] = grads.T
+        return out, dy, dpi
+    return jump
 
 
 class ConstrainedShooting(Formulation):
@@ -190,26 +213,43 @@ class ConstrainedShooting(Formulation):
         self.assembly = Assembly(flow, Layout(n=flow.n, times=T, multipliers=flow.nnu, nodes=self.S - 1,
                                               ny=flow.ny, jumps=int(offsets[-1])))
         self.modes = [self._arc_mode(a) for a in self.arcs]
-        self._rows = [None if jc.kind == "switch" else self._row_functions(jc) for jc in self.junctions]
+        self._rows = [None if jc.kind in ("switch", "singular") else self._row_functions(jc) for jc in self.junctions]
         self._jump_fns = {jc.time: self._jump_function(jc) for jc in self.junctions if jc.jumps}
         self._pieces, self.row_kinds = self._build_pieces()
         self._series_cache: dict[int, _Functions | None] = {}
 
     # -- structure -----------------------------------------------------------------------------
+    def _singular_in(self, arc: PrescribedArc) -> int | None:
+        s = [j for j, k in enumerate(arc.kinds) if k == "singular"
+             and (arc.boundary is None or j != self.flow.boundary_arc(arc.boundary).control)]
+        return s[0] if s else None
+
     def _junctions(self) -> list[Junction]:
+        """The junction equations (module docstring).  A singular arc of u_i beside a boundary arc
+        that determines u_i shares phi_i = 0 with it: the boundary's H-continuity row is dropped at
+        a singular -> boundary entry, the singular entry's phi_i = 0 at a boundary -> singular one."""
         out: list[Junction] = []
         cons = self.problem.path_constraints
+        fl = self.flow
         for k in range(1, self.K):
             a, b = self.arcs[k - 1], self.arcs[k]
             if b.boundary is not None:
-                arc = self.flow.boundary_arc(b.boundary)
-                out.append(Junction(k, "entry", b.boundary, arc.jumps + 1, arc.jumps))
+                arc = fl.boundary_arc(b.boundary)
+                shared = self._singular_in(a) == arc.control
+                out.append(Junction(k, "entry", b.boundary, arc.jumps + (0 if shared else 1), arc.jumps))
             elif a.boundary is not None:
                 out.append(Junction(k, "exit", a.boundary, 1, 0))
             elif b.touch is not None:
                 out.append(Junction(k, "touch", b.touch, 2, 1))
                 if cons[b.touch].order < 2:     # pragma: no cover - parse_constrained refuses it
                     raise StructureError("a touch point needs order >= 2")
+            i = self._singular_in(b)
+            if i is not None and self._singular_in(a) != i:
+                q = fl.singular_order(i)
+                if q == 0:
+                    raise StructureError(f"arc {k + 1}: {self.names[i]} has no singular control of order <= 4")
+                skip = a.boundary is not None and fl.boundary_arc(a.boundary).control == i
+                out.append(Junction(k, "singular", i, 2 * q - (1 if skip else 0), 0))
             for j in range(self.m):
                 if {a.kinds[j], b.kinds[j]} == {"bang+", "bang-"} and a.boundary is None and b.boundary is None:
                     out.append(Junction(k, "switch", j, 1, 0))
@@ -225,12 +265,13 @@ class ConstrainedShooting(Formulation):
                 detect.append(True)
                 continue
             if fl.law_kinds[j] == "bang":
-                sigma[fl.control_events(j)[0]] = {"bang+": 1, "bang-": -1}.get(kind, 0)
+                sigma[fl.control_events(j)[0]] = {"bang+": 1, "bang-": -1, "singular": 1}.get(kind, 0)
             detect.append(kind == "free")
         if arc.boundary is not None:
             sigma = sigma[fl.boundary_events(arc.boundary)]
-        return ArcMode(mode=tuple(MODE_STANDARD for _ in arc.kinds), sigma0=tuple(int(s) for s in sigma),
-                       detect=tuple(detect), boundary=arc.boundary)
+        mode = tuple(MODE_SINGULAR if k == "singular" and j != determined else MODE_STANDARD
+                     for j, k in enumerate(arc.kinds))
+        return ArcMode(mode=mode, sigma0=tuple(int(s) for s in sigma), detect=tuple(detect), boundary=arc.boundary)
 
     def _continuity_form(self, index: int) -> sp.Expr:
         """H continuous at a junction of constraint ``index``, in its regular form (module docstring)."""
@@ -251,27 +292,15 @@ class ConstrainedShooting(Formulation):
             return _Functions(list(c.derivatives[:2]), fl)
         arc = fl.boundary_arc(jc.index)
         exprs = list(arc.tangency) if jc.kind == "entry" else []
-        return _Functions(exprs + [self._continuity_form(jc.index)], fl)
+        if jc.rows > len(exprs):
+            exprs.append(self._continuity_form(jc.index))
+        return _Functions(exprs, fl)
 
     def _jump_function(self, jc: Junction) -> Callable:
         fl = self.flow
-        n, ny = self.n, self.ny
         c = self.problem.path_constraints[jc.index]
         exprs = list(c.derivatives[:1]) if jc.kind == "touch" else list(fl.boundary_arc(jc.index).tangency)
-        fns = _Functions(exprs, fl, hessians=True)
-        u0 = np.zeros(self.m)
-
-        def jump(y: np.ndarray, pi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            _, G = fns(y, u0)
-            grads = G[:, :n]                                    # (q, n): grad_x g^(k)
-            out = y.copy()
-            out[n:] += pi @ grads
-            dy = np.eye(ny)
-            dy[n:, :n] += np.tensordot(pi, fns.hessians(y, u0), axes=1)
-            dpi = np.zeros((ny, len(pi)))
-            dpi[n:, :] = grads.T
-            return out, dy, dpi
-        return jump
+        return costate_jump(_Functions(exprs, fl, hessians=True), self.n, self.m)
 
     def _build_pieces(self) -> tuple[list[Piece], list[str]]:
         T = self.layout.times
@@ -309,7 +338,7 @@ class ConstrainedShooting(Formulation):
             return np.zeros(self.m)
         s = np.asarray(mode.sigma0, dtype=np.int64)
         s = np.where(s == 0, np.where(fl.events(y) >= 0.0, 1, -1), s)
-        return fl.point(y, sigma=s)["u"]
+        return fl.point(y, sigma=s, mode=mode.mode)["u"]
 
     def __call__(self, z: np.ndarray, jacobian: bool = False):
         """S(z) (and the exact dS/dz with ``jacobian``): THE assembly's rows, then the junction rows
@@ -323,7 +352,9 @@ class ConstrainedShooting(Formulation):
         for jc, fns in zip(self.junctions, self._rows):
             sl = self.layout.node_slice(int(self.first_segment[jc.time]))
             y = z[sl]
-            if fns is None:
+            if jc.kind == "singular":
+                vals, grads = self._rows_singular(jc, y)
+            elif fns is None:
                 vals, grads = self._rows_switch(jc, y)
             else:                   # the controls of the free arc beside the node
                 vals, grads = fns(y, self._node_controls(y, jc.time - 1 if jc.kind == "entry" else jc.time))
@@ -333,6 +364,16 @@ class ConstrainedShooting(Formulation):
             row += jc.rows
         res = np.concatenate([ev.residual, rb])
         return (res, np.vstack([ev.jacobian, Jb])) if jacobian else res
+
+    def _rows_singular(self, jc: Junction, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The junction functions phi_i^(d) at the entry of a singular arc of u_i (the controls of
+        the arc after the node; d from 1 where phi_i = 0 is the boundary's row)."""
+        fl = self.flow
+        u = self._node_controls(y, jc.time)
+        first = 2 * fl.singular_order(jc.index) - jc.rows
+        vals = fl.singular(jc.index, "junction", y, u)[first:first + jc.rows]
+        grads = fl.singular(jc.index, "junction_grad", y, u)[first:first + jc.rows]
+        return np.asarray(vals, float), np.asarray(grads, float)
 
     def _rows_switch(self, jc: Junction, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         fl = self.flow
@@ -490,6 +531,9 @@ class ConstrainedShooting(Formulation):
         segs = self.segments(z)
         direct_ok = True
         for k, a in enumerate(self.arcs):
+            i = self._singular_in(a)
+            if a.boundary is None and i is not None:
+                checks += self._singular_checks(segs, k, i, float(b[k]), float(b[k + 1]), samples, tol)
             if a.boundary is None:
                 continue
             arc = fl.boundary_arc(a.boundary)
@@ -538,6 +582,35 @@ class ConstrainedShooting(Formulation):
         return {"convention": CONVENTION, "arcs": arcs, "junctions": junctions, "checks": checks,
                 "signs_ok": bool(all(c["ok"] for c in checks)), "direct_signs_checked": direct_ok,
                 "counts": self.counts}
+
+    def _singular_checks(self, segs: Sequence[Segment], k: int, i: int, t0: float, t1: float, samples: int,
+                         tol: float) -> list[dict[str, Any]]:
+        """On a singular arc of u_i: u_sing within the bounds, the generalized Legendre-Clebsch
+        condition (-1)^q d phi^(2q)/du <= 0, and the junction functions 0 along it."""
+        fl = self.flow
+        first = int(self.first_segment[k])
+        U, G, J = [], [], []
+        for sg in segs[first:first + self.arcs[k].nodes]:
+            te = np.linspace(0.0, sg.t1 - sg.t0, samples)
+            r = fl(sg.y0, 0.0, sg.t1 - sg.t0, t_eval=te, sigma0=sg.arc.sigma0, mode=sg.arc.mode, detect=sg.arc.detect)
+            if not r.converged:
+                raise ShootingError(f"the singular arc on [{t0:.6g}, {t1:.6g}] cannot be integrated: {r.reason}")
+            gr = fl.grid(r.y_eval, r.branches_at(te), sg.arc.mode)
+            for y, u in zip(r.y_eval, gr["u"]):
+                U.append(u[i])
+                G.append(fl.singular(i, "glc", y, u))
+                J.append(np.max(np.abs(fl.singular(i, "junction", y, u))))
+        U, G = np.array(U), np.array(G)
+        lo, hi = float(fl.lo[i]), float(fl.hi[i])
+        where = f"singular arc of {self.names[i]} on [{t0:.10g}, {t1:.10g}]"
+        excess = float(max(np.max(U - hi), np.max(lo - U)))
+        scale = max(1.0, float(np.max(np.abs(G))))
+        return [{"check": f"{where}: u_sing within [{lo:g}, {hi:g}]", "value": excess,
+                 "ok": bool(excess <= tol * max(1.0, abs(lo), abs(hi)))},
+                {"check": f"{where}: generalized Legendre-Clebsch (-1)^q B <= 0", "value": float(G.max()),
+                 "ok": bool(G.max() <= tol * scale)},
+                {"check": f"{where}: junction functions phi^(k) = 0 along it", "value": float(max(J)),
+                 "ok": bool(max(J) <= 1e-6 * max(1.0, scale))}]
 
     def _arc_samples(self, segs: Sequence[Segment], boundary: int, samples: int) -> dict[str, np.ndarray]:
         """y and u at ``samples`` times of each segment of a boundary arc (its flow)."""
