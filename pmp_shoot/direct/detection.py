@@ -315,7 +315,10 @@ def detect_structure(tr: Transcription, *, flow: FlowSource = None, bound_tol: f
                 fl = _resolve(flow, cache)
                 if fl is None:
                     return None
-                f = np.array(singular_feedback(tr, fl, i), float)
+                raw = singular_feedback(tr, fl, i)
+                if raw is None:
+                    return None
+                f = np.array(raw, float)
                 f[on_boundary] = tr.controls[on_boundary, i]       # the boundary control: not a singular test
                 return f
 
