@@ -317,3 +317,21 @@ def test_goddard_bang_singular_boundary_coast_against_a_direct_reference():
     for ours, ref in zip(times, [leave_full, t[on[0]], t[on[-1]] + h]):
         assert abs(ours - ref) <= 4 * h, (times, leave_full, t[on[0]], t[on[-1]])
     assert abs(rec["arcs"][-1]["t0"] - coast) <= 4 * h
+
+
+def test_continue_passes_the_arc_to_touch_transition_backwards(tmp_path):
+    """The other way: l from 0.1 to 0.2 on bryson_boundary_arc; the arc [3l, 1 - 3l] shrinks to the
+    touch point at l = 1/6, crossed and reported, and the end point is the touch-point answer."""
+    from pmp_shoot.cli import main
+
+    out = tmp_path / "run"
+    assert main(["continue", "--model", "bryson_boundary_arc", "--param", "l", "--from", "0.1", "--to", "0.2",
+                 "--out", str(out), "--quiet"]) == 0
+    summ = json.loads((out / "summary.json").read_text())
+    (ev,) = [e for e in summ["events"] if e["kind"] == "arc-vanishing"]
+    assert all(abs(v - 1 / 6) < 1e-6 for v in ev["bracket"])
+    last = [json.loads(s) for s in (out / "path.jsonl").read_text().splitlines()][-1]
+    r = R.bryson(0.2)
+    assert close(last["cost"], r["cost"]) and close(last["costate0"], r["costate0"])
+    (touch,) = last["junctions"]
+    assert touch["kind"] == "touch" and close(touch["jump_multipliers"], [r["jump"]], 1e-7)
