@@ -205,6 +205,13 @@ def run(args: argparse.Namespace) -> int:
             print(f"start not converged at {name} = {args.start:g} (from {source}): {ext.reason}")
             return EXIT_NOT_CONVERGED
         z0 = family.start(args.start, ext.costate0, ext.tf, ext.state0, ext.extra.get("multipliers"))
+    return follow_and_report(args, problem, family, z0, opts, store, lines, name)
+
+
+def follow_and_report(args: argparse.Namespace, problem, family, z0, opts: PathOptions, store, lines: list,
+                      name: str) -> int:
+    """THE engine on ``family`` from z0 (or resumed from ``lines``), with progress, the summary, the
+    report and, with --plot, the figure; the exit code."""
     progress = Progress(name, args.start, args.target, not args.quiet)
     res = follow(family, z0, args.start, args.target, opts, on_line=store.append, resume=lines or None,
                  progress=progress)
@@ -253,15 +260,7 @@ def run_constrained(args: argparse.Namespace, problem, values: dict, name: str) 
             return EXIT_NOT_CONVERGED
         plan, z0 = rec["plan"], np.asarray(rec["unknowns"], float)
     family = ConstrainedFamily(problem, name, {**values, name: args.start}, plan, tol=args.tol)
-    progress = Progress(name, args.start, args.target, not args.quiet)
-    res = follow(family, z0, args.start, args.target, opts, on_line=store.append, resume=lines or None,
-                 progress=progress)
-    progress.close()
-    if lines:
-        res.notes.insert(0, f"resumed after {len(lines)} lines at {name} = {lines[-1]['value']:.10g}")
-    summ = store.write_summary(res)
-    report(store, res, summ, name)
-    return EXIT_OK if res.completed else EXIT_NOT_CONVERGED
+    return follow_and_report(args, problem, family, z0, opts, store, lines, name)
 
 
 def report(store, res, summ: dict, name: str) -> None:

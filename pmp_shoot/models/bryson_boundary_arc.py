@@ -12,20 +12,26 @@ import sympy as sp
 from pmp_shoot import Control, Problem
 
 x1, x2, u = sp.symbols("x1 x2 u", real=True)
-l = sp.Symbol("l", real=True)
+l = sp.Symbol("l", real=True)  # noqa: E741 - the bound's name in Bryson and Ho
 
-PROBLEM = Problem(
-    name="bryson_boundary_arc",
-    description="double integrator with the position bounded: a boundary arc (Bryson and Ho)",
-    reference="Bryson and Ho, Applied Optimal Control (1975), section 3.11: closed form",
-    states=(x1, x2),
-    controls=(Control(u),),
-    dynamics=(x2, u),
-    lagrange=u**2 / 2,
-    final_time=1,
-    initial=(0, 1),
-    final=(0, -1),
-    parameters={l: 0.1},
-    conditions=[(l > 0, "the bound l must be positive (x1(0) = 0 lies on or outside it otherwise)")],
-    state_constraints=[(x1 <= l, "the position bound")],
-)
+
+def statement(name: str, bound: float, what: str) -> Problem:
+    """Bryson and Ho's constrained double integrator with the default bound ``bound``."""
+    return Problem(
+        name=name,
+        description=f"double integrator with the position bounded: {what} (Bryson and Ho)",
+        reference="Bryson and Ho, Applied Optimal Control (1975), section 3.11: closed form",
+        states=(x1, x2),
+        controls=(Control(u),),
+        dynamics=(x2, u),
+        lagrange=u**2 / 2,
+        final_time=1,
+        initial=(0, 1),
+        final=(0, -1),
+        parameters={l: bound},
+        conditions=[(l > 0, "the bound l must be positive (x1(0) = 0 lies on or outside it otherwise)")],
+        state_constraints=[(x1 <= l, "the position bound")],
+    )
+
+
+PROBLEM = statement("bryson_boundary_arc", 0.1, "a boundary arc")

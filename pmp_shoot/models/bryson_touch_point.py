@@ -11,25 +11,6 @@ and lambda1 jumps by 48 (1 - 4 l) at t = 1/2: at l = 0.2 cost 2.24, lambda(0) = 
 l >= 1/4 the constraint is inactive (x1 = t - t^2 peaks at 1/4).
 """
 
-import sympy as sp
+from pmp_shoot.models.bryson_boundary_arc import statement
 
-from pmp_shoot import Control, Problem
-
-x1, x2, u = sp.symbols("x1 x2 u", real=True)
-l = sp.Symbol("l", real=True)
-
-PROBLEM = Problem(
-    name="bryson_touch_point",
-    description="double integrator with the position bounded: a touch point (Bryson and Ho)",
-    reference="Bryson and Ho, Applied Optimal Control (1975), section 3.11: closed form",
-    states=(x1, x2),
-    controls=(Control(u),),
-    dynamics=(x2, u),
-    lagrange=u**2 / 2,
-    final_time=1,
-    initial=(0, 1),
-    final=(0, -1),
-    parameters={l: 0.2},
-    conditions=[(l > 0, "the bound l must be positive (x1(0) = 0 lies on or outside it otherwise)")],
-    state_constraints=[(x1 <= l, "the position bound")],
-)
+PROBLEM = statement("bryson_touch_point", 0.2, "a touch point")

@@ -38,6 +38,7 @@ from ..shooting.constrained import ConstrainedShooting
 from ..shooting.newton import RESIDUAL_TOL, NewtonOptions, NewtonReport
 from ..shooting.solve import extremal_of
 from ..solution.measure import measure
+from .family import ParameterFlows
 
 #: a degeneracy below -VIOLATION (relative to max(1, its scale)) is a root stepped over
 VIOLATION = 1e-9
@@ -45,7 +46,7 @@ VIOLATION = 1e-9
 NEW_ARC = 1e-7
 
 
-class ConstrainedFamily:
+class ConstrainedFamily(ParameterFlows):
     """The constrained-arc extremals of ``problem`` along ``parameter`` (module docstring).
 
     Args:
@@ -76,17 +77,6 @@ class ConstrainedFamily:
         self._flows: dict[float, HamiltonianFlow] = {}
         self._g = {k: sp.lambdify(list(self.problem.states) + list(self.problem.parameters), c.expr, "numpy")
                    for k, c in enumerate(self.problem.path_constraints) if c.kind == "state"}
-
-    def flow(self, value: float) -> HamiltonianFlow:
-        """The flow at p = value (cached)."""
-        value = float(value)
-        fl = self._flows.get(value)
-        if fl is None:
-            fl = self.base.with_parameters({self.parameter: value})
-            if len(self._flows) > 64:
-                self._flows.clear()
-            self._flows[value] = fl
-        return fl
 
     # -- the protocol ----------------------------------------------------------------------------
     def formulation(self, value: float, spec: Mapping[str, Any] | None = None) -> ConstrainedShooting:

@@ -45,7 +45,28 @@ from .crossing import VIOLATION, PairedSwitchingTimeShooting, crossing_candidate
 from .monitors import signature_counts, signature_label
 
 
-class ProblemFamily:
+class ParameterFlows:
+    """The flows of a family at the values of its parameter: ``base.with_parameters`` (the compiled
+    kernels shared), cached by value.  Subclasses set ``base`` and ``parameter``."""
+
+    base: HamiltonianFlow
+    parameter: str
+    _flows: dict[float, HamiltonianFlow]
+
+    def flow(self, value: float) -> HamiltonianFlow:
+        """The flow at p = value (cached; ProblemError if the value is not admissible)."""
+        value = float(value)
+        cache = self.__dict__.setdefault("_flows", {})
+        fl = cache.get(value)
+        if fl is None:
+            fl = self.base.with_parameters({self.parameter: value})
+            if len(cache) > 64:
+                cache.clear()
+            cache[value] = fl
+        return fl
+
+
+class ProblemFamily(ParameterFlows):
     """The extremals of ``problem`` along ``parameter`` (module docstring).
 
     Args:
@@ -75,17 +96,6 @@ class ProblemFamily:
         self.npoints, self.merge_tol = int(npoints), float(merge_tol)
         self.newton = NewtonOptions(tol=tol)
         self._flows: dict[float, HamiltonianFlow] = {}
-
-    def flow(self, value: float) -> HamiltonianFlow:
-        """The flow at p = value (cached; ProblemError if the value is not admissible)."""
-        value = float(value)
-        fl = self._flows.get(value)
-        if fl is None:
-            fl = self.base.with_parameters({self.parameter: value})
-            if len(self._flows) > 64:
-                self._flows.clear()
-            self._flows[value] = fl
-        return fl
 
     @property
     def default_spec(self) -> dict[str, Any]:

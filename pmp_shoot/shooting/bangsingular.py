@@ -63,12 +63,12 @@ from ..flow.flow import HamiltonianFlow
 from ..problem.codegen import MODE_SINGULAR, MODE_STANDARD
 from .arcspec import ArcSpec, Equation, parse_structure
 from .assembly import ArcMode, Assembly, Condition, Layout, Piece
-from .formulations import Formulation, Segment
+from .formulations import ArcSequence, Segment
 
 __all__ = ["ArcSpec", "BangSingularShooting", "parse_structure"]
 
 
-class BangSingularShooting(Formulation):
+class BangSingularShooting(ArcSequence):
     """The shooting function of a prescribed bang-singular arc sequence (module docstring):
     ``shoot(z)`` -> S, ``shoot(z, jacobian=True)`` -> (S, exact dS/dz)."""
 
@@ -218,18 +218,6 @@ class BangSingularShooting(Formulation):
         return len(self.row_kinds)
 
     # -- unknowns ------------------------------------------------------------------------------
-    def times(self, z: np.ndarray) -> np.ndarray:
-        """The arc end times t_1..t_K (t_K = t_f)."""
-        tau = np.asarray(z, float)[self.layout.times_slice]
-        return tau if self.tf_free else np.append(tau, float(self.flow.tf_fixed))
-
-    def tf(self, z: np.ndarray) -> float:
-        return float(self.times(z)[-1])
-
-    def node_values(self, z: np.ndarray) -> list[np.ndarray]:
-        z = np.asarray(z, float)
-        return [z[self.layout.node_slice(k)] for k in range(1, self.S)]
-
     def vector(self, y0: np.ndarray, times: Sequence[float], nu: Sequence[float] | None = None,
                node_values: Sequence[np.ndarray] = ()) -> np.ndarray:
         """z from y(0), the arc times t_1..t_K (t_K dropped for a fixed t_f), nu, node values."""
@@ -247,18 +235,6 @@ class BangSingularShooting(Formulation):
         fl = self.flow
         x0 = np.where(np.isnan(fl.x0), 0.0, fl.x0) if state0 is None else np.asarray(state0, float)
         return np.concatenate([x0, np.asarray(costate0, float)])
-
-    def segment_times(self, times: np.ndarray) -> list[tuple[float, float]]:
-        """Absolute (start, end) of every segment for arc end times t_1..t_K."""
-        b = np.concatenate([[0.0], np.asarray(times, float)])
-        return [(b[k] + fa * (b[k + 1] - b[k]), b[k] + fb * (b[k + 1] - b[k])) for k, fa, fb in self.segments_of]
-
-    def pieces(self, z: np.ndarray, probe: bool = False) -> list[Piece]:
-        if not probe:
-            b = np.concatenate([[0.0], self.times(z)])
-            if np.any(np.diff(b) <= 0):
-                raise ShootingError(f"arc times not increasing: {np.round(b, 6).tolist()}")
-        return self._pieces
 
     def segments(self, z: np.ndarray) -> list[Segment]:
         z = np.asarray(z, float)

@@ -46,7 +46,7 @@ from ..problem.boundary import multiplier_series
 from ..problem.codegen import MODE_SINGULAR, MODE_STANDARD
 from .arcspec import parse_arc
 from .assembly import ArcMode, Assembly, Jump, Layout, Piece
-from .formulations import Formulation, Segment
+from .formulations import ArcSequence, Segment
 
 #: the multipliers' convention of the records (docs/method.md, "Path constraints in the shooting")
 CONVENTION = ("direct adjoining (L = H - mu g, lambda(t+) = lambda(t-) + nu grad g at junctions, mu, nu >= 0) for "
@@ -189,7 +189,7 @@ def costate_jump(fns: _Functions, n: int, m: int) -> Callable:
     return jump
 
 
-class ConstrainedShooting(Formulation):
+class ConstrainedShooting(ArcSequence):
     """The shooting function of a prescribed sequence of free and boundary arcs and touch points
     (module docstring): ``shoot(z)`` -> S, ``shoot(z, jacobian=True)`` -> (S, exact dS/dz)."""
 
@@ -420,20 +420,8 @@ class ConstrainedShooting(Formulation):
                 "arc_times": self.layout.times}
 
     # -- unknowns ------------------------------------------------------------------------------
-    def times(self, z: np.ndarray) -> np.ndarray:
-        """The arc end times t_1..t_K (t_K = t_f)."""
-        tau = np.asarray(z, float)[self.layout.times_slice]
-        return tau if self.tf_free else np.append(tau, float(self.flow.tf_fixed))
-
-    def tf(self, z: np.ndarray) -> float:
-        return float(self.times(z)[-1])
-
     def jumps(self, z: np.ndarray) -> np.ndarray:
         return np.asarray(z, float)[self.layout.jump_slice()]
-
-    def node_values(self, z: np.ndarray) -> list[np.ndarray]:
-        z = np.asarray(z, float)
-        return [z[self.layout.node_slice(k)] for k in range(1, self.S)]
 
     def vector(self, y0: np.ndarray, times: Sequence[float], nu: Sequence[float] | None = None,
                node_values: Sequence[np.ndarray] = (), jumps: Sequence[float] | None = None) -> np.ndarray:
@@ -449,18 +437,6 @@ class ConstrainedShooting(Formulation):
             raise InputError(f"constrained-arc unknowns: {z.size} given, {self.unknowns} needed "
                              f"({self.S - 1} node values, {self.layout.jumps} jumps)")
         return z
-
-    def segment_times(self, times: np.ndarray) -> list[tuple[float, float]]:
-        """Absolute (start, end) of every segment for arc end times t_1..t_K."""
-        b = np.concatenate([[0.0], np.asarray(times, float)])
-        return [(b[k] + fa * (b[k + 1] - b[k]), b[k] + fb * (b[k + 1] - b[k])) for k, fa, fb in self.segments_of]
-
-    def pieces(self, z: np.ndarray, probe: bool = False) -> list[Piece]:
-        if not probe:
-            b = np.concatenate([[0.0], self.times(z)])
-            if np.any(np.diff(b) <= 0):
-                raise ShootingError(f"arc times not increasing: {np.round(b, 6).tolist()}")
-        return self._pieces
 
     def segments(self, z: np.ndarray) -> list[Segment]:
         """The segments with their start values after the junctions' jumps (``y_before``: before)."""

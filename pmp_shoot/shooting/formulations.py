@@ -82,6 +82,44 @@ class Formulation:
         return np.asarray(z, float)[self.layout.nu_slice]
 
 
+class ArcSequence(Formulation):
+    """A prescribed sequence of arcs k = 1..K on [t_{k-1}, t_k] (t_0 = 0, t_K = t_f), each cut into
+    equal shooting segments, every segment but the first starting at a node (bang-singular and
+    constrained-arc shooting).  Subclasses set ``K``, ``S`` (segments), ``segments_of`` ((arc,
+    start fraction, end fraction) per segment), ``tf_free`` and ``_pieces``."""
+
+    K: int
+    S: int
+    tf_free: bool
+    segments_of: list[tuple[int, float, float]]
+    _pieces: list[Piece]
+
+    def times(self, z: np.ndarray) -> np.ndarray:
+        """The arc end times t_1..t_K (t_K = t_f)."""
+        tau = np.asarray(z, float)[self.layout.times_slice]
+        return tau if self.tf_free else np.append(tau, float(self.flow.tf_fixed))
+
+    def tf(self, z: np.ndarray) -> float:
+        return float(self.times(z)[-1])
+
+    def node_values(self, z: np.ndarray) -> list[np.ndarray]:
+        z = np.asarray(z, float)
+        return [z[self.layout.node_slice(k)] for k in range(1, self.S)]
+
+    def segment_times(self, times: np.ndarray) -> list[tuple[float, float]]:
+        """Absolute (start, end) of every segment for arc end times t_1..t_K."""
+        b = np.concatenate([[0.0], np.asarray(times, float)])
+        return [(b[k] + fa * (b[k + 1] - b[k]), b[k] + fb * (b[k + 1] - b[k])) for k, fa, fb in self.segments_of]
+
+    def pieces(self, z: np.ndarray, probe: bool = False) -> list[Piece]:
+        """THE assembly's pieces (fixed); ShootingError unless the arc times increase."""
+        if not probe:
+            b = np.concatenate([[0.0], self.times(z)])
+            if np.any(np.diff(b) <= 0):
+                raise ShootingError(f"arc times not increasing: {np.round(b, 6).tolist()}")
+        return self._pieces
+
+
 def _check_fixed_tf(flow: HamiltonianFlow, tf: float | None) -> float:
     if flow.problem.tf_free:
         if tf is None or not np.isfinite(tf) or tf <= 0:
