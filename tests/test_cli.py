@@ -158,3 +158,16 @@ def test_the_catalogue_is_named_only_where_a_model_declares_one(tmp_path, capsys
     assert main(["solve", "--model", "double_integrator", "--json", str(tmp_path / "e.json")]) == 0
     line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("branch:"))
     assert line.strip() == "branch: u: +-"
+
+
+@pytest.mark.parametrize("flags", [["--jsonl", "m.jsonl"], ["--bang-singular"],
+                                   ["--jsonl", "m.jsonl", "--bang-singular"]])
+def test_homotopy_options_without_singular_are_refused(flags, tmp_path, capsys):
+    """--jsonl and --bang-singular belong to --singular: alone they were silently ignored (issue 20)."""
+    from pmp_shoot.cli import main
+
+    argv = ["solve", "--model", "double_integrator"] + [str(tmp_path / f) if f.endswith(".jsonl") else f for f in flags]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--singular CONTROL" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.jsonl").exists()

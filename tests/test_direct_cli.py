@@ -124,3 +124,18 @@ def test_solve_from_transcription_any_model(tmp_path):
     assert d["converged"] and d["cost"] == pytest.approx(3 / 8, abs=1e-9)
     assert [a["t1"] for a in d["arcs"][:-1]] == pytest.approx([1.0, 1.5], abs=1e-9)
     assert d["extra"]["warm_start"]["transcription_grid"] == 100
+
+
+@pytest.mark.parametrize("flag, value, message", [("--seed", "-1", "seed must be"),
+                                                  ("--max-iter", "1000000000000000", "max_iter must be"),
+                                                  ("--tf-max", "1e-300", "tf_max must be"),
+                                                  ("--starts", "1000000000", "starts must be")])
+def test_transcribe_refuses_out_of_range_options_in_one_line(flag, value, message, tmp_path, capsys):
+    """Issue 20's hostile inputs: these ended in IPOPT's or numpy's tracebacks, or ran unbounded."""
+    from pmp_shoot.cli import main
+
+    out = tmp_path / "t.json"
+    assert main(["transcribe", "--model", "double_integrator", flag, value, "--json", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not out.exists()

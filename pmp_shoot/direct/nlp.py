@@ -152,6 +152,10 @@ class _Progress:
         return _Callback()
 
 
+#: the smallest t_f the NLP admits (its steps are bounded below by TF_MIN / N)
+TF_MIN = 1e-6
+
+
 def _bounds(problem: Problem, data, N: int, nU: int, tf_max: float | None, which: str
             ) -> tuple[np.ndarray, np.ndarray]:
     n = problem.n
@@ -165,7 +169,7 @@ def _bounds(problem: Problem, data, N: int, nU: int, tf_max: float | None, which
     parts_lo = [lbX.ravel(order="F"), lbU.ravel(order="F")]
     parts_hi = [ubX.ravel(order="F"), ubU.ravel(order="F")]
     if problem.tf_free:
-        h_lo = np.full(N, 1e-6 / N)
+        h_lo = np.full(N, TF_MIN / N)
         h_hi = np.full(N, np.inf if tf_max is None else float(tf_max) / N)
         if which == "first":
             h_lo[1:], h_hi[1:] = -np.inf, np.inf

@@ -24,9 +24,12 @@ guesses and the JSON functions are re-exported from `pmp_shoot.direct.data`.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from typing import Any, TextIO
+
+import numpy as np
 
 from ..errors import InputError
 from ..problem.statement import Problem
@@ -41,7 +44,7 @@ from .data import (
     interpolate_guess,
 )
 from .heun import CONTROL_SCHEMES, heun_functions, scheme_offset
-from .nlp import solve_grid
+from .nlp import TF_MIN, solve_grid
 
 __all__ = ["CONTROL_SCHEMES", "DEFAULTS", "FEASIBLE", "InitialGuess", "Transcription", "controls_guess",
            "default_tf_guess", "from_dict", "generic_guess", "interpolate_guess", "refinement_grids", "solve",
@@ -50,8 +53,16 @@ __all__ = ["CONTROL_SCHEMES", "DEFAULTS", "FEASIBLE", "InitialGuess", "Transcrip
 #: the defaults of `solve` and of ``pmp-shoot transcribe`` (module docstring)
 DEFAULTS: dict[str, Any] = {"grid": 1000, "controls": "nodal", "starts": 4, "seed": 0, "spread": 0.25,
                             "smoothing": 1e-5, "tol": 1e-9, "max_iter": 3000}
+#: the most generic starts one solve takes (each is a solve of the coarse grid)
+MAX_STARTS = 1000
+#: IPOPT's iteration counter is a C int
+MAX_ITER = 2**31 - 1
 #: the finest grid above which `solve` prints IPOPT's progress by default (every 25 iterations)
 PROGRESS_GRID = 5000
+
+
+def _whole(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
 def refinement_grids(grid: int, coarse: int = 100) -> list[int]:
@@ -107,8 +118,15 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
     """
     values = problem.parameter_values(values)
     nodal = scheme_offset(controls)
-    if not (isinstance(starts, int) and starts >= 1):
-        raise InputError(f"starts must be a whole number >= 1, got {starts!r}")
+    if not (_whole(starts) and 1 <= starts <= MAX_STARTS):
+        raise InputError(f"starts must be a whole number in [1, {MAX_STARTS}], got {starts!r}")
+    if not (_whole(seed) and 0 <= seed < 2**63):
+        raise InputError(f"seed must be a whole number in [0, 2^63), got {seed!r}")
+    if not (_whole(max_iter) and 1 <= max_iter <= MAX_ITER):
+        raise InputError(f"max_iter must be a whole number in [1, {MAX_ITER}] (IPOPT's), got {max_iter!r}")
+    if tf_max is not None and not (isinstance(tf_max, (int, float)) and math.isfinite(tf_max) and tf_max > TF_MIN):
+        raise InputError(f"tf_max must be a finite number > {TF_MIN:g} (the smallest t_f the NLP admits), "
+                         f"got {tf_max!r}")
     grids = [int(g) for g in (refinement_grids(grid) if grids is None else grids)]
     if not grids or any(g < 1 for g in grids):
         raise InputError(f"grids must be sizes >= 1, got {grids}")
