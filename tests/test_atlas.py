@@ -390,3 +390,17 @@ def test_vehicle_atlas_of_the_issue(tmp_path, capsys):
             best = next(b for b in rec["branches"] if b["best"])
             assert best["kind"] == "regularized" and best["regularization"]["members"] >= 2
             assert math.isfinite(rec["tf"])
+
+
+@pytest.mark.parametrize("grid, message", [("I=-1:2:3", "is not admissible"), ("I=1:2:1", "N = 1 takes one value"),
+                                           ("I=1,,2", "an empty value"), ("I=1e308:-1e308:3", "overflows")])
+def test_grids_that_cannot_be_computed_are_refused_before_anything(grid, message, tmp_path, capsys):
+    """Issue 20: a grid holding an inadmissible value was computed there (while --param refuses it);
+    N = 1 with FROM != TO and an empty list item were taken; an overflowing span was a traceback."""
+    from pmp_shoot.cli import main
+
+    out = tmp_path / "atlas"
+    assert main(["atlas", "--grid", grid, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert not out.exists()

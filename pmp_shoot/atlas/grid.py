@@ -69,10 +69,17 @@ def parse_axis(text: str) -> Axis:
             raise InputError(f"{what}: N must be >= 1, got {n}")
         if n > 1 and a == b:
             raise InputError(f"{what}: FROM and TO are equal; give N = 1 for a single value")
+        if n == 1 and a != b:
+            raise InputError(f"{what}: N = 1 takes one value, but FROM and TO differ (give N >= 2, or FROM:FROM:1)")
+        if not math.isfinite(b - a):
+            raise InputError(f"{what}: TO - FROM overflows")
         values = tuple(a + (b - a) * k / (n - 1) for k in range(n)) if n > 1 else (a,)
         values = values[:-1] + (b,) if n > 1 else values      # TO exactly, whatever the rounding
     else:
-        values = tuple(_number(v.strip(), what) for v in spec.split(",") if v.strip())
+        items = [v.strip() for v in spec.split(",")]
+        if any(not v for v in items):
+            raise InputError(f"{what}: an empty value in the list")
+        values = tuple(_number(v, what) for v in items)
     return Axis(name, values)
 
 
