@@ -171,3 +171,14 @@ def test_homotopy_options_without_singular_are_refused(flags, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--singular CONTROL" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "m.jsonl").exists()
+
+
+@pytest.mark.parametrize("value", ["", ",", "I,,b3", "I,inertia"])
+def test_verify_refuses_malformed_sensitivity_lists(value, capsys):
+    """Issue 20: an empty name in --sensitivity was dropped silently (an empty list, no sensitivity at
+    all); a name given twice (here through its alias) is refused too."""
+    from pmp_shoot.cli import main
+
+    assert main(["verify", "--sensitivity", value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--sensitivity" in err[0]

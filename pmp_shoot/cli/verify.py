@@ -136,10 +136,15 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(json=args.json)
     problem, values = problem_values(args)
     if args.sensitivity is not None:
-        names = [s.strip() for s in args.sensitivity.split(",") if s.strip()]
+        names = [s.strip() for s in args.sensitivity.split(",")]
+        if not args.sensitivity.strip() or any(not s for s in names):
+            raise InputError(f"--sensitivity {args.sensitivity!r}: give parameter names separated by commas "
+                             "(an empty name is not one)")
     else:
         names = list(problem.data.sensitivity or problem.parameter_names)     # what the model declares
     names = [problem.canonical(k) for k in names]      # ProblemError (exit 2) for an unknown name
+    if len(set(names)) != len(names):
+        raise InputError(f"--sensitivity {args.sensitivity!r}: a parameter is named twice")
     if args.json:
         remove_stale(args.json)      # a failed run never leaves an earlier report looking current
     given = {k: values[k] for k in _explicit(args, problem)}
