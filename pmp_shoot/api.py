@@ -54,12 +54,21 @@ def solve(problem: Problem, guess: Any = None, *, options: SolveOptions | None =
     """The best extremal reachable from ``guess`` (module docstring), by the routes
     `pmp_shoot.solver.solve` decides; ``changes``: options by name (``tol``, ``strategy``,
     ``grid``, ``controls``, ...: `SolveOptions`) on top of ``options``."""
+    _problem(problem, "solve")
     start = None if guess is None else _guess(problem, guess)
     return _solve(problem, start, options=options, parameters=parameters, **changes)
 
 
+def _problem(problem: Any, what: str) -> Problem:
+    """``problem`` if it is a `Problem`; a one-line InputError otherwise."""
+    if not isinstance(problem, Problem):
+        raise InputError(f"{what}: expected a pmp_shoot.Problem, got {type(problem).__name__}")
+    return problem
+
+
 def transcribe(problem: Problem, parameters: Mapping[str, float] | None = None, **options: Any) -> Transcription:
     """The Heun transcription of ``problem`` solved by IPOPT (mesh refinement coarse to fine)."""
+    _problem(problem, "transcribe")
     return _transcribe(problem, problem.parameter_values(parameters), **options)
 
 
@@ -67,9 +76,10 @@ def verify(extremal: Extremal, problem: Problem | None = None, **options: Any) -
     """Second-order conditions of ``extremal`` (its own problem unless ``problem`` is given)."""
     if not isinstance(extremal, Extremal):
         raise InputError(f"verify: expected an Extremal, got {type(extremal).__name__}")
-    pr = problem or extremal.problem
+    pr = problem if problem is not None else extremal.problem
     if pr is None:
         raise InputError("verify: the extremal does not carry its problem; pass problem=...")
+    _problem(pr, "verify")
     return _verify(HamiltonianFlow(pr, extremal.parameters), extremal, **options)
 
 
@@ -78,7 +88,16 @@ def continuation(problem: Problem, parameter: str, extremal: Extremal, target: f
                  nodes: int = 5) -> PathResult:
     """Follow ``extremal`` (a converged Extremal of ``problem``) in ``parameter`` up to ``target``
     by the continuation engine; with ``out`` every point is written to a resumable run store."""
+    _problem(problem, "continuation")
+    if not isinstance(extremal, Extremal):
+        raise InputError(f"continuation: expected an Extremal, got {type(extremal).__name__}")
+    if not isinstance(parameter, str):
+        raise InputError(f"continuation: the parameter is a name, got {type(parameter).__name__}")
     name = problem.canonical(parameter)
+    if extremal.model and extremal.model != problem.name:
+        raise InputError(f"continuation: the extremal is of {extremal.model!r}, not of {problem.name!r}")
+    if name not in (extremal.parameters or {}):
+        raise InputError(f"continuation: the extremal records no value of {name}")
     start = float(extremal.parameters[name])
     family = ProblemFamily(problem, name, extremal.parameters, nodes=nodes)
     shoot = family.formulation(start)

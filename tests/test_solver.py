@@ -60,3 +60,28 @@ def test_a_rough_guess_reaches_a_known_best_extremal(index, tmp_path, capsys):
     arcs = [(a["t0"], a["t1"], a["u"]) for a in d["arcs"]]
     assert abs(arcs[-1][1] - d["tf"]) < 1e-12 and all(abs(abs(u) - 1.0) < 1e-15 for _, _, us in arcs for u in us)
     assert np.max(np.abs(_vehicle_endpoint(arcs, 2.0) - WF)) < 1e-7
+
+
+def test_the_api_refuses_what_is_not_a_problem_in_one_line():
+    """Issue 20: solve('x', g), solve(None, g), verify(ext, problem='x') and continuation with a
+    dict or None for the extremal ended in AttributeErrors."""
+    import pmp_shoot
+    from pmp_shoot.errors import InputError
+    from pmp_shoot.models import double_integrator
+
+    g = {"costate0": [1.0, 1.0], "tf": 2.0}
+    for bad in ("x", None, 3):
+        with pytest.raises(InputError, match="expected a pmp_shoot.Problem"):
+            pmp_shoot.solve(bad, g)
+        with pytest.raises(InputError, match="expected a pmp_shoot.Problem"):
+            pmp_shoot.transcribe(bad)
+    ext = pmp_shoot.Extremal.from_dict({"schema": "pmp_shoot.extremal/2", "converged": True, "reason": "",
+                                        "model": "double_integrator", "parameters": {}, "tf": 2.0,
+                                        "costate0": [1.0, 1.0], "state0": [-1.0, 0.0], "switching_times": {},
+                                        "arcs": [], "switches": [], "residual_norm": 0.0, "residual_history": [],
+                                        "hamiltonian_drift": 0.0, "terminal_error": 0.0, "maximum_condition": 0.0})
+    with pytest.raises(InputError, match="expected a pmp_shoot.Problem"):
+        pmp_shoot.verify(ext, problem="x")
+    for bad in ({"tf": 1.0}, None):
+        with pytest.raises(InputError, match="expected an Extremal"):
+            pmp_shoot.continuation(double_integrator.PROBLEM, "b", bad, 2.0)
