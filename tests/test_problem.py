@@ -134,3 +134,17 @@ def test_bad_parameters_get_one_line():
         with pytest.raises(ProblemError, match=message):
             pr.parameter_values(overrides)
     assert pr.parameter_values({"inertia": 0.12, "I": 0.12})["I"] == 0.12
+
+
+@pytest.mark.parametrize("tf", [0, -1.0, float("nan"), sp.Symbol("T", real=True)])
+def test_a_fixed_final_time_must_be_positive(tf):
+    """Issue 20: a fixed t_f <= 0 (or nan) was computed instead of refused; a parameter t_f is
+    checked at the parameter's values."""
+    from pmp_shoot.errors import ProblemError
+
+    x, u = sp.symbols("x u", real=True)
+    params = {tf: -2.0} if isinstance(tf, sp.Symbol) else {}
+    pr = Problem(name="p", states=[x], controls=[u], dynamics=[u], lagrange=u**2 / 2, final_time=tf,
+                 initial=[0], final=[1], parameters=params)
+    with pytest.raises(ProblemError, match="the final time t_f"):
+        pr.parameter_values()

@@ -453,8 +453,15 @@ class Problem:
         for j, c in enumerate(self.controls):
             if not lo[j] < hi[j]:
                 raise ProblemError(f"bounds of {c.name} must satisfy lower < upper, got [{lo[j]:g}, {hi[j]:g}]")
+        tf = None
+        if self.final_time is not None:
+            try:
+                tf = float(self.final_time.subs(subs))
+            except TypeError:
+                tf = math.nan
+            if not (math.isfinite(tf) and tf > 0):
+                raise ProblemError(f"{self.name}: the final time t_f = {tf:g} must be a finite number > 0")
         if self.path_constraints:
-            tf = None if self.final_time is None else float(self.final_time.subs(subs))
             why = violated_at_fixed_ends(self.path_constraints, self.states, self.initial, self.final, subs, TIME, tf)
             if why:
                 raise ProblemError(f"{self.name}: {why}")
