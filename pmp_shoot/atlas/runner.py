@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..errors import InputError, PmpError
+from ..errors import InputError
 from ..io import JsonlStore, RunDirectory, fingerprint_digest, write_json, write_text
 from ..models import load_problem
 from ..problem.constraints import require_no_path_constraints
@@ -117,11 +117,6 @@ class Atlas:
         if clash:
             raise InputError(f"{', '.join(sorted(clash))} is a --grid parameter: do not also fix it")
         self.problem.parameter_values(self.fixed)
-        for cell in self.grid.cells():          # every cell admissible before any is computed
-            try:
-                self.problem.parameter_values({**self.fixed, **cell.parameters})
-            except PmpError as exc:
-                raise InputError(f"--grid: the cell {cell.parameters} is not admissible: {exc}") from None
         self.options = options or AtlasOptions()
         self.start = dict(start) if start else None
         self.start_source = start_source
