@@ -95,13 +95,13 @@ def _given(args: argparse.Namespace, problem):
 def run(args: argparse.Namespace) -> int:
     """``pmp-shoot solve``: the exit code (`pmp_shoot.cli.exits`).  The route is decided by the
     one orchestrator (`pmp_shoot.solver.orchestrate`); this prints and writes what it did."""
+    check_outputs(json=args.json, plot=args.plot, jsonl=getattr(args, "jsonl", None))
     if not getattr(args, "singular", None):
         alone = [flag for flag, on in (("--jsonl", getattr(args, "jsonl", None)),
                                        ("--bang-singular", getattr(args, "bang_singular", False))) if on]
         if alone:
             raise InputError(f"{' and '.join(alone)} {'needs' if len(alone) == 1 else 'need'} --singular CONTROL "
                              "(they belong to the regularization homotopy)")
-    check_outputs(json=args.json, plot=args.plot, jsonl=getattr(args, "jsonl", None))
     problem, values = problem_values(args)
     if getattr(args, "singular", None):
         return run_singular(args)
