@@ -160,18 +160,10 @@ class BangSingularShooting(ArcSequence):
     def _build_pieces(self) -> tuple[list[Piece], list[str]]:
         """THE assembly's pieces (one per segment, no end conditions) and the kind of every row:
         the assembly's (continuity, terminal, hamiltonian), then the boundary rows on the nodes."""
-        T = self.layout.times
-        tf_fixed = None if self.tf_free else float(self.flow.tf_fixed)
         pieces: list[Piece] = []
         kinds: list[str] = []
         for g, (k, fa, fb) in enumerate(self.segments_of):
-            c, off, d = np.zeros(T), 0.0, fb - fa
-            if k < T:
-                c[k] += d
-            else:
-                off += d * tf_fixed
-            if k > 0:
-                c[k - 1] -= d
+            c, off = self.duration(k, fa, fb)
             pieces.append(Piece(self.modes[k], c, off, node=g if g > 0 else None))
             if g + 1 < self.S:
                 kinds += ["continuity"] * self.ny

@@ -33,7 +33,7 @@ node's state columns), the junction rows' generated gradients.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -44,7 +44,7 @@ from ..errors import InputError, ShootingError, StructureError
 from ..flow.flow import HamiltonianFlow
 from ..problem.boundary import multiplier_series
 from ..problem.codegen import MODE_SINGULAR, MODE_STANDARD
-from .arcspec import parse_arc
+from .arcspec import PrescribedArc, parse_constrained
 from .assembly import ArcMode, Assembly, Jump, Layout, Piece
 from .formulations import ArcSequence, Segment
 
@@ -53,18 +53,6 @@ CONVENTION = ("direct adjoining (L = H - mu g, lambda(t+) = lambda(t-) + nu grad
               "the signs; the shooting integrates the indirect form: on a boundary arc the costate of H - eta g^(q), "
               "lambda(t+) = lambda(t-) + sum_k pi_k grad g^(k) at an entry (k < q) and a touch point (k = 0); the two "
               "agree off the boundary arcs")
-
-
-@dataclass(frozen=True)
-class PrescribedArc:
-    """One prescribed arc: the kinds of the controls (problem order; on a boundary arc the
-    determined control's entry is ignored), the boundary's path-constraint index (None: a free
-    arc), the touch point's path-constraint index at its *start* (None: none), its segments."""
-
-    kinds: tuple[str, ...]
-    boundary: int | None = None
-    touch: int | None = None
-    nodes: int = 1
 
 
 @dataclass(frozen=True)
@@ -83,60 +71,6 @@ class Junction:
         if self.kind == "switch":
             return f"t{self.time}: phi_{problem.control_names[self.index]} = 0 (switch)"
         return f"t{self.time}: {self.kind} of {problem.path_constraints[self.index].text}"
-
-
-def _constraint_index(problem: Any, ref: Any) -> int:
-    cons = problem.path_constraints
-    if isinstance(ref, (int, np.integer)) and not isinstance(ref, bool):
-        if 0 <= int(ref) < len(cons):
-            return int(ref)
-    elif isinstance(ref, str):
-        for k, c in enumerate(cons):
-            if ref.replace(" ", "") in (c.text.replace(" ", ""), str(k + 1)):
-                return k
-    raise StructureError(f"no path constraint {ref!r} in {problem.name} (its constraints: "
-                         f"{', '.join(c.text for c in cons) or 'none'})")
-
-
-def parse_constrained(problem: Any, items: Sequence[Any]) -> list[PrescribedArc]:
-    """A validated arc sequence from items: an arc spec of `pmp_shoot.shooting.arcspec.parse_arc`
-    (a free arc), ``{"boundary": c, ...}`` (a boundary arc of constraint c: its index or its text,
-    the other controls' kinds optional), or ``{"touch": c}`` between two free arcs."""
-    out: list[PrescribedArc] = []
-    touch: int | None = None
-    for item in items:
-        if isinstance(item, PrescribedArc):
-            out.append(item)
-            continue
-        d = dict(item) if isinstance(item, Mapping) else None
-        if d is not None and "touch" in d:
-            if touch is not None or not out or out[-1].boundary is not None:
-                raise StructureError("a touch point stands between two free arcs")
-            touch = _constraint_index(problem, d["touch"])
-            c = problem.path_constraints[touch]
-            if c.kind != "state" or c.order < 2:
-                raise StructureError(f"a touch point needs a state constraint of order >= 2 ({c.text} is "
-                                     f"{'mixed' if c.kind != 'state' else 'of order 1'}: it enters and leaves by arcs)")
-            continue
-        boundary = None
-        if d is not None and "boundary" in d:
-            boundary = _constraint_index(problem, d.pop("boundary"))
-            if touch is not None:
-                raise StructureError("a touch point stands between two free arcs")
-        spec = parse_arc(problem, d if d is not None else item)
-        out.append(PrescribedArc(spec.kinds, boundary, touch, spec.nodes))
-        touch = None
-    if touch is not None:
-        raise StructureError("a touch point stands between two free arcs")
-    if not out:
-        raise StructureError("empty arc sequence")
-    for k in range(1, len(out)):
-        a, b = out[k - 1], out[k]
-        if a.boundary is not None and b.boundary is not None:
-            raise StructureError(f"arcs {k} and {k + 1}: two boundary arcs in a row are not supported")
-        if a.boundary is None and b.boundary is None and b.touch is None and a.kinds == b.kinds:
-            raise StructureError(f"arcs {k} and {k + 1} prescribe the same controls: merge them")
-    return out
 
 
 class _Functions:
@@ -303,19 +237,11 @@ class ConstrainedShooting(ArcSequence):
         return costate_jump(_Functions(exprs, fl, hessians=True), self.n, self.m)
 
     def _build_pieces(self) -> tuple[list[Piece], list[str]]:
-        T = self.layout.times
-        tf_fixed = None if self.tf_free else float(self.flow.tf_fixed)
         pieces: list[Piece] = []
         kinds: list[str] = []
         starts = {int(self.first_segment[k]): k for k in range(1, self.K)}
         for g, (k, fa, fb) in enumerate(self.segments_of):
-            c, off, d = np.zeros(T), 0.0, fb - fa
-            if k < T:
-                c[k] += d
-            else:
-                off += d * tf_fixed
-            if k > 0:
-                c[k - 1] -= d
+            c, off = self.duration(k, fa, fb)
             jump = None
             if g in starts and starts[g] in self._jump_start:
                 t = starts[g]

@@ -106,6 +106,19 @@ class ArcSequence(Formulation):
         z = np.asarray(z, float)
         return [z[self.layout.node_slice(k)] for k in range(1, self.S)]
 
+    def duration(self, k: int, fa: float, fb: float) -> tuple[np.ndarray, float]:
+        """(coefficients, offset) of the duration of the segment [fa, fb] (fractions) of arc k,
+        linear in the time unknowns: (fb - fa)(t_{k+1} - t_k), t_K = t_f fixed or unknown."""
+        T = self.layout.times
+        c, off, d = np.zeros(T), 0.0, fb - fa
+        if k < T:
+            c[k] += d
+        else:
+            off += d * float(self.flow.tf_fixed)
+        if k > 0:
+            c[k - 1] -= d
+        return c, off
+
     def segment_times(self, times: np.ndarray) -> list[tuple[float, float]]:
         """Absolute (start, end) of every segment for arc end times t_1..t_K."""
         b = np.concatenate([[0.0], np.asarray(times, float)])
