@@ -1,4 +1,5 @@
-"""Prescribed arc sequences of bang-singular shooting: one kind per control on each arc.
+"""Prescribed arc sequences: of bang-singular shooting (one kind per control on each arc) and of
+constrained-arc shooting (free arcs, boundary arcs and touch points: `parse_constrained`).
 
 An arc sequence says, on each arc k = 1..K, what every control does: ``bang+`` / ``bang-`` (at
 its upper / lower bound), ``free`` (its standard law, events located) or ``singular`` (u_i =

@@ -76,14 +76,7 @@ class BangSingularShooting(ArcSequence):
         self.flow = flow
         pr = flow.problem
         self.names = pr.control_names
-        self.arcs = parse_structure(pr, arcs, flow)
-        self.n, self.m, self.ny = flow.n, flow.m, flow.ny
-        self.K = len(self.arcs)
-        self.tf_free = bool(pr.tf_free)
-        self.segments_of = [(k, s / a.nodes, (s + 1) / a.nodes) for k, a in enumerate(self.arcs)
-                            for s in range(a.nodes)]
-        self.first_segment = np.cumsum([0] + [a.nodes for a in self.arcs])[:-1]
-        self.S = len(self.segments_of)
+        self._set_arcs(flow, parse_structure(pr, arcs, flow))
         T = self.K if self.tf_free else self.K - 1
         self.assembly = Assembly(flow, Layout(n=flow.n, times=T, multipliers=flow.nnu, nodes=self.S - 1, ny=flow.ny))
         self.modes = [self._arc_mode(a) for a in self.arcs]

@@ -132,14 +132,7 @@ class ConstrainedShooting(ArcSequence):
         pr = flow.problem
         self.problem = pr
         self.names = pr.control_names
-        self.arcs = parse_constrained(pr, arcs)
-        self.n, self.m, self.ny = flow.n, flow.m, flow.ny
-        self.K = len(self.arcs)
-        self.tf_free = bool(pr.tf_free)
-        self.segments_of = [(k, s / a.nodes, (s + 1) / a.nodes) for k, a in enumerate(self.arcs)
-                            for s in range(a.nodes)]
-        self.first_segment = np.cumsum([0] + [a.nodes for a in self.arcs])[:-1]
-        self.S = len(self.segments_of)
+        self._set_arcs(flow, parse_constrained(pr, arcs))
         self.junctions = self._junctions()
         offsets = np.cumsum([0] + [jc.jumps for jc in self.junctions])
         self._jump_start = {jc.time: int(o) for jc, o in zip(self.junctions, offsets[:-1]) if jc.jumps}

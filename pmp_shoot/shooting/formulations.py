@@ -94,6 +94,17 @@ class ArcSequence(Formulation):
     segments_of: list[tuple[int, float, float]]
     _pieces: list[Piece]
 
+    def _set_arcs(self, flow: HamiltonianFlow, arcs: Sequence[Any]) -> None:
+        """The arcs (each with ``nodes`` segments), their segments and the sizes of the flow."""
+        self.arcs = list(arcs)
+        self.n, self.m, self.ny = flow.n, flow.m, flow.ny
+        self.K = len(self.arcs)
+        self.tf_free = bool(flow.problem.tf_free)
+        self.segments_of = [(k, s / a.nodes, (s + 1) / a.nodes) for k, a in enumerate(self.arcs)
+                            for s in range(a.nodes)]
+        self.first_segment = np.cumsum([0] + [a.nodes for a in self.arcs])[:-1]
+        self.S = len(self.segments_of)
+
     def times(self, z: np.ndarray) -> np.ndarray:
         """The arc end times t_1..t_K (t_K = t_f)."""
         tau = np.asarray(z, float)[self.layout.times_slice]
