@@ -182,3 +182,17 @@ def test_verify_refuses_malformed_sensitivity_lists(value, capsys):
     assert main(["verify", "--sensitivity", value]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--sensitivity" in err[0]
+
+
+@pytest.mark.parametrize("repeat", [["--param", "b"], ["--from", "2"], ["--to", "4"]])
+def test_continue_refuses_a_repeated_option(repeat, tmp_path, capsys):
+    """Issue 20: a repeated --param or --from silently kept the last value."""
+    from pmp_shoot.cli import main
+
+    out = tmp_path / "run"
+    argv = ["continue", "--model", "double_integrator", "--param", "b", "--from", "1", "--to", "3",
+            "--out", str(out)] + repeat
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "given twice" in err[0]
+    assert not out.exists()

@@ -844,3 +844,15 @@ def test_run_directory_rejects_bad_file_names(tmp_path):
     for name in ("a/b", "..", ""):
         with pytest.raises(ValueError, match="plain file name"):
             RunDirectory(tmp_path, {}, files=(name,), resume=False, overwrite=False)
+
+
+@pytest.mark.parametrize("path, message", [("-", "standard output"), ("out/x.json/", "ends with a name")])
+def test_file_outputs_refuse_dash_and_a_trailing_separator(path, message, tmp_path, monkeypatch):
+    """Issue 20: `--json -` wrote a file named '-'; `--json DIR/x.json/` was accepted."""
+    from pmp_shoot.errors import InputError
+    from pmp_shoot.io.outputs import check_output
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "out").mkdir()
+    with pytest.raises(InputError, match=message):
+        check_output(path, "--json", kind="json")

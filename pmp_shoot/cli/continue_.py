@@ -49,6 +49,7 @@ from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     MAX_SEGMENTS,
     CommandModel,
+    Once,
     add_problem_options,
     check_outputs,
     finite_float,
@@ -80,15 +81,16 @@ def add_parser(sub, model: CommandModel | None = None) -> None:
                                    "point is appended to DIR/path.jsonl as it is computed; --resume continues "
                                    "an interrupted run exactly.")
     add_problem_options(p, model)
-    p.add_argument("--param", required=True, metavar="NAME", help=_param_help(model))
+    p.add_argument("--param", required=True, metavar="NAME", action=Once, help=_param_help(model))
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="another parameter of the problem, fixed (repeatable)")
-    p.add_argument("--from", dest="start", required=True, type=finite_float, metavar="A",
+    p.add_argument("--from", dest="start", required=True, type=finite_float, metavar="A", action=Once,
                    help="start value (the start extremal is solved there)")
-    p.add_argument("--to", dest="target", required=True, type=finite_float, metavar="B", help="target value")
+    p.add_argument("--to", dest="target", required=True, type=finite_float, metavar="B", action=Once,
+                   help="target value")
     p.add_argument("--steps", type=step_count, default=50, metavar="N",
                    help="nominal number of steps: the largest step is |B - A|/N (default 50)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", required=True, metavar="DIR", action=Once, help="output directory")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue the run in DIR from its last point")
     g.add_argument("--overwrite", action="store_true", help="replace the run in DIR (its files only)")

@@ -6,6 +6,7 @@ import argparse
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import InputError, ProblemError
 from ..flow.compiled import compiled_module
@@ -251,6 +252,18 @@ def problem_values(args: argparse.Namespace, attr: str = "param"):
     values = problem.parameter_values(overrides)
     compiled_module(problem)      # the statement derived (ProblemError, exit 2) before any computation; cached
     return problem, values
+
+
+class Once(argparse.Action):
+    """Store an option's value, refusing a second occurrence (the last one would silently win)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:
+        seen = namespace.__dict__.setdefault("_given_once", set())
+        if self.dest in seen:
+            raise argparse.ArgumentError(self, "given twice (one value only)")
+        seen.add(self.dest)
+        setattr(namespace, self.dest, values)
 
 
 def check_outputs(**outputs):

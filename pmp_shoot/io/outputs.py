@@ -89,7 +89,8 @@ def check_output(path: PathLike, what: str, *, kind: OutputKind = "file") -> Pat
     not exist or be a regular file (not a directory, a device such as ``/dev/null``, a FIFO);
     a figure also needs an extension in `FIGURE_FORMATS` (compared in lower case).  For
     "directory" the target may not exist yet (it is created later) or must be a directory, in
-    which files must be creatable.  Symbolic links are followed: the returned path is the one to
+    which files must be creatable.  A file path may not be ``-`` (standard output is not
+    written) nor end with a separator.  Symbolic links are followed: the returned path is the one to
     write.  Raises `InputError` with one line naming `what` when a check fails.
     """
     if kind not in ("file", "json", "figure", "directory"):
@@ -97,6 +98,10 @@ def check_output(path: PathLike, what: str, *, kind: OutputKind = "file") -> Pat
     shown = os.fspath(path)
     if not shown:
         raise InputError(f"{what}: the path is empty")
+    if kind != "directory" and shown == "-":
+        raise InputError(f"{what} -: give a file path (writing to standard output is not supported)")
+    if kind != "directory" and shown.endswith(("/", os.sep)):
+        raise InputError(f"{what} {shown}: a file path ends with a name, not with '/'")
     try:
         target = Path(path).resolve()
     except (OSError, RuntimeError) as exc:  # a symbolic-link loop
