@@ -198,21 +198,25 @@ def test_a_boundary_control_that_is_not_unique_is_refused():
         boundary_arc(pr, 0)
 
 
-def test_a_wrong_structure_is_not_called_converged():
-    """Prescribing a boundary arc where the answer has a touch point (l = 0.2): whatever THE Newton
-    reaches, it is not reported as a converged extremal with the right signs."""
-    from pmp_shoot.shooting.newton import NewtonOptions
-    from pmp_shoot.shooting.solve import solve_formulation
+def test_a_wrong_structure_is_not_called_converged(monkeypatch):
+    """Goddard's rocket shot with the singular arc left out (bang, boundary, coast): the system
+    converges (|S| ~ 1e-13), but mu < 0 on the boundary arc, so that route must not be reported
+    converged (the correct structure's answer is tested above against casadi)."""
+    import pmp_shoot.direct.warmstart as ws
 
-    fl = HamiltonianFlow(load_problem("bryson_touch_point"))
-    sh = ConstrainedShooting(fl, ["free", {"boundary": 0}, "free"])
-    z0 = sh.vector(np.array([0, 1, -4.8, -3.2]), [0.45, 0.55], None,
-                   [np.array([0.2, 0.0, -4.8, 0.0]), np.array([0.2, 0.0, 4.8, 0.0])], [9.6, 0.0])
-    ext, rep = solve_formulation(sh, z0, NewtonOptions(tol=1e-10, max_iter=30, globalization="line-search",
-                                                       fallback=True), method="constrained-arc")
-    if rep.converged:
-        rec = sh.record(rep.z)
-        assert not rec["signs_ok"], rec["checks"]
+    right = ws.constrained_plan
+
+    def without_the_singular_arc(st, problem, h, singular=()):
+        items, times = right(st, problem, h, singular)
+        assert [next(iter(i.values())) if "boundary" not in i else "boundary" for i in items] == [
+            "bang+", "singular", "boundary", "bang-"]
+        return [{"u": "bang+"}, {"boundary": 0, "u": "free"}, {"u": "bang-"}], times[1:]
+
+    monkeypatch.setattr(ws, "constrained_plan", without_the_singular_arc)
+    ext = pmp_shoot.solve(load_problem("goddard_max_speed"))
+    (route,) = [r for r in ext.extra["warm_start"]["routes"] if r["route"] == "constrained-arc shooting"]
+    assert route["converged"] is False and "sign condition fails" in route["reason"] and "mu >= 0" in route["reason"]
+    assert not (ext.converged and ext.extra.get("route") == "constrained-arc shooting")
 
 
 def test_continue_passes_the_touch_to_arc_transition(tmp_path):

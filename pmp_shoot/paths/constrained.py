@@ -61,17 +61,12 @@ class ConstrainedFamily(ParameterFlows):
 
     def __init__(self, problem: Problem | HamiltonianFlow, parameter: str, values: Mapping[str, float] | None,
                  plan: Sequence[Any], *, npoints: int = 401, tol: float = RESIDUAL_TOL) -> None:
-        if isinstance(problem, HamiltonianFlow):
-            base = problem.with_parameters(dict(values or {})) if values else problem
-        else:
-            base = HamiltonianFlow(problem, values)
-        self.base = base
-        self.problem = base.problem
+        self._set_base(problem, values)
         if not self.problem.path_constraints:
             raise InputError(f"{self.problem.name} states no path constraints: use ProblemFamily")
         self.parameter = self.problem.canonical(parameter)
         self.plan = [dict(p) for p in plan]
-        ConstrainedShooting(base, self.plan)            # the plan checked now
+        ConstrainedShooting(self.base, self.plan)            # the plan checked now
         self.npoints = int(npoints)
         self.newton = NewtonOptions(tol=tol)
         self._flows: dict[float, HamiltonianFlow] = {}

@@ -53,6 +53,15 @@ class ParameterFlows:
     parameter: str
     _flows: dict[float, HamiltonianFlow]
 
+    def _set_base(self, problem: Problem | HamiltonianFlow, values: Mapping[str, float] | None) -> None:
+        """``base`` (the flow at the other parameters ``values``; a given flow keeps its options)
+        and ``problem``."""
+        if isinstance(problem, HamiltonianFlow):
+            self.base = problem.with_parameters(dict(values or {})) if values else problem
+        else:
+            self.base = HamiltonianFlow(problem, values)
+        self.problem = self.base.problem
+
     def flow(self, value: float) -> HamiltonianFlow:
         """The flow at p = value (cached; ProblemError if the value is not admissible)."""
         value = float(value)
@@ -83,12 +92,7 @@ class ProblemFamily(ParameterFlows):
     def __init__(self, problem: Problem | HamiltonianFlow, parameter: str, values: Mapping[str, float] | None = None,
                  *, nodes: int = 5, fractions: Sequence[float] | None = None, npoints: int = 401,
                  merge_tol: float = 1e-7, tol: float = RESIDUAL_TOL) -> None:
-        if isinstance(problem, HamiltonianFlow):
-            base = problem.with_parameters(dict(values or {})) if values else problem
-        else:
-            base = HamiltonianFlow(problem, values)
-        self.base = base
-        self.problem = base.problem
+        self._set_base(problem, values)
         require_no_path_constraints(self.problem, "continuation")
         self.parameter = self.problem.canonical(parameter)
         self.fractions = (np.linspace(0.0, 1.0, int(nodes) + 1) if fractions is None
