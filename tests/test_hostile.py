@@ -953,7 +953,7 @@ def test_an_unusable_cache_folder_falls_back_to_a_private_one(make, why, tmp_pat
 def test_a_truncated_cached_module_is_regenerated(seeded_cache, tmp_path):
     cache = tmp_path / "cache"
     shutil.copytree(seeded_cache, cache)
-    module = next(cache.glob("pmp_shoot_gen_double_integrator_*.py"))
+    module = next(cache.glob("pmp_shoot_gen_*.py"))
     module.write_text(module.read_text()[:3000])
     _ok(_process(cache), "damaged cached module")
     _ok(_process(cache), None)                           # repaired for the next process
@@ -963,7 +963,7 @@ def test_a_truncated_cached_module_is_regenerated(seeded_cache, tmp_path):
 def test_a_truncated_numba_cache_file_is_recompiled(suffix, seeded_cache, tmp_path):
     cache = tmp_path / "cache"
     shutil.copytree(seeded_cache, cache)
-    damaged = next((cache / "__pycache__").glob(f"*.events-*{suffix}"))
+    damaged = next((cache / "__pycache__").glob(f"*.events_ptr-*{suffix}"))
     damaged.write_bytes(damaged.read_bytes()[:10])
     _ok(_process(cache), "damaged numba cache")
     _ok(_process(cache), None)

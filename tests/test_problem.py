@@ -90,12 +90,15 @@ def test_terminal_manifold_adds_multipliers():
     assert sp.simplify(d.terminal[0].expr - (d.lam[0] - d.nu[0])) == 0
 
 
-def test_cache_key_includes_boundary_values_and_defaults():
+def test_fingerprint_includes_boundary_values_the_cache_key_only_the_structure():
     a = Problem(name="p", states=(x1,), controls=(Control(u, -1, 1),), dynamics=(u,), lagrange=1,
                 final_time=free, initial=(0,), final=(1,))
     b = Problem(name="p", states=(x1,), controls=(Control(u, -1, 1),), dynamics=(u,), lagrange=1,
                 final_time=free, initial=(0,), final=(2,))
-    assert cache_key(a) != cache_key(b)
+    c = Problem(name="p", states=(x1,), controls=(Control(u, -1, 1),), dynamics=(u,), lagrange=1,
+                final_time=free, initial=(0,), final=(free,))
+    assert a.fingerprint() != b.fingerprint()            # a run's identity (stores, resume)
+    assert cache_key(a) == cache_key(b) != cache_key(c)   # the compiled kernels (values at run time)
 
 
 def _problem(**kw):

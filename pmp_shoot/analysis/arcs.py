@@ -286,7 +286,7 @@ class ArcProblem:
             S0[:, self.N:] = self.dw0
             T0[:, self.N:, self.N:] = self.d2w0
         nodes = np.empty((self.N + 1, na))
-        status, z, nsteps = self.kernels.arc_sweep(self.w0, S0, T0, xi, self.signs, self.flow.p, qidx, int(order),
+        status, z, nsteps = self.flow.arc_sweep(self.w0, S0, T0, xi, self.signs, self.flow.p, qidx, int(order),
                                                    self.rtol, self.atol, self.hmax, nodes)
         S = z[na:na + na * M].reshape(na, M).copy() if order >= 1 else None
         T = z[na + na * M:].reshape(na, M, M).copy() if order >= 2 else None

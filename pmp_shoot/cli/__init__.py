@@ -20,11 +20,20 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from ..errors import InputError, PmpError
 from .exits import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
 
 #: subcommand modules of pmp_shoot.cli; each has ``add_parser(subparsers)`` and ``run(args)``
 COMMANDS = ("solve", "transcribe", "verify", "continue_", "atlas")
+#: each subcommand's one-line help (the top-level ``--help`` prints these without importing the
+#: subcommands, hence without numpy's companions: scipy, sympy, numba)
+COMMAND_HELP = {
+    "solve": "solve the shooting equations from a guess (the default command)",
+    "transcribe": "direct transcription (Heun + IPOPT) and its structure",
+    "verify": "second-order sufficient conditions, conjugate points, sensitivities",
+    "continue": "follow extremals along a parameter (arclength continuation)",
+    "atlas": "extremals over a grid of one or two parameters (process pool or Dask)",
+}
+_DESCRIPTION = "Indirect shooting for Pontryagin boundary-value problems."
 
 __all__ = ["main", "build_parser", "usage_summary", "help_markdown", "EXIT_OK", "EXIT_NOT_CONVERGED",
            "EXIT_BAD_INPUT", "EXIT_FAILED", "EXIT_INTERNAL"]
@@ -42,15 +51,27 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     from .options import check_model_flags, command_model
 
     model = command_model(argv)
-    parser = _Parser(prog="pmp-shoot", description="Indirect shooting for Pontryagin boundary-value problems.")
-    parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    parser, sub = _top_parser()
     for name in COMMANDS:
         module = importlib.import_module(f"pmp_shoot.cli.{name}")
         module.add_parser(sub, model)
     for p in _subparsers(parser).values():
         check_model_flags(p)
     return parser
+
+
+def _top_parser() -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
+    parser = _Parser(prog="pmp-shoot", description=_DESCRIPTION)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
+    return parser, parser.add_subparsers(dest="command", parser_class=_Parser)
+
+
+def _top_help() -> str:
+    """The top-level ``--help``, from `COMMAND_HELP` (the same text the full parser prints)."""
+    parser, sub = _top_parser()
+    for name, text in COMMAND_HELP.items():
+        sub.add_parser(name, help=text)
+    return parser.format_help()
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -88,6 +109,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = "--debug" in args_list
     if debug:
         args_list = [a for a in args_list if a != "--debug"]
+    if args_list in (["-h"], ["--help"]):
+        sys.stdout.write(_top_help())
+        return EXIT_OK
+    from ..errors import InputError, PmpError
+    from ..flow import compiled
+
+    compiled.announce = lambda line: sys.stderr.write(f"pmp-shoot: {line}\n")
     if not args_list or (args_list[0].startswith("-") and args_list[0] not in ("-h", "--help")):
         args_list = ["solve", *args_list]
     try:

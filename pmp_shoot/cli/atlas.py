@@ -49,6 +49,7 @@ from ..problem import Problem
 from ..problem.constraints import require_no_path_constraints
 from ..shooting.newton import RESIDUAL_TOL
 from ..solution.guess import guess_from_dict
+from . import COMMAND_HELP
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     MAX_SEGMENTS,
@@ -100,7 +101,7 @@ def default_marks(problem: Problem) -> tuple[list[tuple[str, float, str]], list[
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
-    p = sub.add_parser("atlas", help="extremals over a grid of one or two parameters (process pool or Dask)",
+    p = sub.add_parser("atlas", help=COMMAND_HELP["atlas"],
                        description="The extremals of a problem over a grid of one or two parameters: each cell "
                                    "reached by continuation from its neighbour along the first parameter (the "
                                    "transcription warm start where a chain cannot go on), every extremal met "

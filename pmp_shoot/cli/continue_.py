@@ -45,6 +45,7 @@ from ..singular.pipeline import eps_homotopy
 from ..singular.records import member_eps, member_parameters, member_shooting, read_member, summarize_sweep
 from ..singular.regularization import control_index, eps_sequence, solve_member
 from ..solution.guess import load_guess
+from . import COMMAND_HELP
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     MAX_SEGMENTS,
@@ -74,7 +75,7 @@ def _param_help(model: CommandModel | None) -> str:
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
-    p = sub.add_parser("continue", help="follow extremals along a parameter (arclength continuation)",
+    p = sub.add_parser("continue", help=COMMAND_HELP["continue"],
                        conflict_handler="resolve",
                        description="Follow the extremals of a problem along one of its parameters in arclength: "
                                    "folds passed and reported, structure changes bracketed by bisection.  Every "

@@ -27,6 +27,7 @@ from ..singular.pipeline import SingularSolution
 from ..solution.extremal import Extremal
 from ..solution.guess import load_guess
 from ..solver import STRATEGIES, SolveOptions, orchestrate
+from . import COMMAND_HELP
 from .options import (
     MAX_SEGMENTS,
     CommandModel,
@@ -50,7 +51,7 @@ _D = SolveOptions()
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
-    p = sub.add_parser("solve", help="solve the shooting equations from a guess (the default command)",
+    p = sub.add_parser("solve", help=COMMAND_HELP["solve"],
                        description="Solve the shooting equations of a problem from a guess (or from a "
                                    "transcription) and print the extremal: its arcs as in the paper's Table 1, "
                                    "t_f, the cost, lambda(0) and the measured necessary conditions.")

@@ -23,6 +23,7 @@ from ..problem.statement import Problem
 from ..singular.pipeline import SingularSolution
 from ..solution.structure import Structure
 from ..solver import Outcome, orchestrate
+from . import COMMAND_HELP
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import (
     CommandModel,
@@ -93,7 +94,7 @@ def add_transcription_options(p: argparse.ArgumentParser) -> None:
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
-    p = sub.add_parser("transcribe", help="direct transcription (Heun + IPOPT) and its structure",
+    p = sub.add_parser("transcribe", help=COMMAND_HELP["transcribe"],
                        description="Solve the Heun transcription of a problem by IPOPT (mesh refinement coarse to "
                                    "fine), detect the structure of every control (bang, singular, smooth, saturated "
                                    "arcs) and estimate lambda(0).")

@@ -29,6 +29,7 @@ from ..problem.codegen import MODE_REGULARIZED, MODE_STANDARD
 from ..shooting.solve import shoot, solve_guess
 from ..solution.extremal import Extremal
 from ..solution.guess import guess_from_dict, load_guess
+from . import COMMAND_HELP
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 from .options import CommandModel, add_problem_options, check_outputs, given_parameters, problem_values
 
@@ -44,7 +45,7 @@ def _sensitivity_help(model: CommandModel | None) -> str:
 
 
 def add_parser(sub, model: CommandModel | None = None) -> None:
-    p = sub.add_parser("verify", help="second-order sufficient conditions, conjugate points, sensitivities",
+    p = sub.add_parser("verify", help=COMMAND_HELP["verify"],
                        description="Verify an extremal: for a bang-bang one the arc-duration KKT point, the "
                                    "projected Hessian (SSC), the strict bang-bang property and the parametric "
                                    "sensitivities of the switching times; for a smooth one its conjugate times.")

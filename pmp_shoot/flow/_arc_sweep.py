@@ -18,9 +18,25 @@ with the jumps at the end of arc k that come from d/dxi_k.
 from numba import njit as _njit
 
 
+@_njit(cache=True, inline="always")
+def _arc_field(ka, z, s, p, out):
+    _k.c_arc_field(ka[_S_ARC_FIELD], (_k.ptr(z), _k.ptr(s), _k.ptr(p), _k.ptr(out)))
+
+
+@_njit(cache=True, inline="always")
+def _arc_field_z(ka, z, s, p, out):
+    _k.c_arc_field_z(ka[_S_ARC_FIELD_Z], (_k.ptr(z), _k.ptr(s), _k.ptr(p), _k.ptr(out)))
+
+
+@_njit(cache=True, inline="always")
+def _arc_field_zz(ka, z, s, p, out):
+    _k.c_arc_field_zz(ka[_S_ARC_FIELD_ZZ], (_k.ptr(z), _k.ptr(s), _k.ptr(p), _k.ptr(out)))
+
+
 @_njit(cache=True)
-def arc_fill_z(z, nq, M, Zx):
+def arc_fill_z(ka, z, nq, M, Zx):
     """Z = (S; E): the state sensitivities S (from z) over the unit rows E of the parameters."""
+    NA = ka[_NA]
     for e in range(NA + nq):
         for j in range(M):
             Zx[e, j] = 0.0
@@ -32,20 +48,21 @@ def arc_fill_z(z, nq, M, Zx):
 
 
 @_njit(cache=True)
-def arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
+def arc_rhs(ka, z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
     """Augmented arc system: w' = F, S' = F_z Z, T'_ij = F_w T_ij + F_zz[Z_i, Z_j].
 
     z = (w, S row-major NA x M, T as [a, i, j]); Z = (S; E) with E the unit rows of the selected
     parameters q (columns M - nq .. M - 1 of v)."""
+    NA = ka[_NA]
     nq = qidx.shape[0]
     NZE = NA + nq
-    arc_field(z, s, p, F)
+    _arc_field(ka, z, s, p, F)
     for a in range(NA):
         out[a] = F[a]
     if order == 0:
         return
-    arc_field_z(z, s, p, Fz)
-    arc_fill_z(z, nq, M, Zx)
+    _arc_field_z(ka, z, s, p, Fz)
+    arc_fill_z(ka, z, nq, M, Zx)
     for a in range(NA):
         for j in range(M):
             acc = 0.0
@@ -57,7 +74,7 @@ def arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
             out[NA + a * M + j] = acc
     if order == 1:
         return
-    arc_field_zz(z, s, p, Fzz)
+    _arc_field_zz(ka, z, s, p, Fzz)
     base = NA + NA * M
     MM = M * M
     for a in range(NA):
@@ -84,7 +101,7 @@ def arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, out):
 
 
 @_njit(cache=True)
-def _arc_rk_step(z, f0, h, nz, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K, tmp, znew):
+def _arc_rk_step(ka, z, f0, h, nz, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K, tmp, znew):
     """One DOP853 step of the augmented arc system."""
     for j in range(nz):
         K[0, j] = f0[j]
@@ -94,23 +111,25 @@ def _arc_rk_step(z, f0, h, nz, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K, tmp,
             for q in range(st):
                 acc += _RK_A[st, q] * K[q, j]
             tmp[j] = z[j] + h * acc
-        arc_rhs(tmp, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K[st])
+        arc_rhs(ka, tmp, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K[st])
     for j in range(nz):
         acc = 0.0
         for q in range(_RK_NS):
             acc += _RK_B[q] * K[q, j]
         znew[j] = z[j] + h * acc
-    arc_rhs(znew, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K[_RK_NS])
+    arc_rhs(ka, znew, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K[_RK_NS])
 
 
 @_njit(cache=True)
-def arc_sweep(w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
+def arc_sweep(ka, w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
     """Integrate w (and S, T if order >= 1, 2) over the arcs of durations xi.
 
     At the end of arc k the derivative with respect to xi_k enters:
         S[:, k] += F_k(w_k),
         T[:, k, j] += Ft_j,  T[:, i, k] += Ft_i  (all i, j),  T[:, k, k] += F_w F_k(w_k),
     with Ft_j = F_z (S_j; E_j) before the S update.  Returns (status, z, nsteps)."""
+    NA = ka[_NA]
+    NPA = ka[_NPA]
     N = xi.shape[0]
     nq = qidx.shape[0]
     M = N + nq
@@ -156,7 +175,7 @@ def arc_sweep(w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
             break
         t = 0.0
         if T_end > 0.0:
-            arc_rhs(z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, f0)
+            arc_rhs(ka, z, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, f0)
             h = min(hmax, T_end, 0.05)
             rejected = False
             while t < T_end:
@@ -170,7 +189,7 @@ def arc_sweep(w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
                 if t + 1.000001 * h >= T_end:
                     h = T_end - t
                     last = True
-                _arc_rk_step(z, f0, h, nz, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K, tmp, znew)
+                _arc_rk_step(ka, z, f0, h, nz, s, p, qidx, M, order, F, Fz, Fzz, Zx, Pm, K, tmp, znew)
                 err = _error_norm(z, znew, K, h, nz, rtol, atol)
                 if not (err == err):
                     h *= 0.2
@@ -198,10 +217,10 @@ def arc_sweep(w0, S0, T0, xi, signs, p, qidx, order, rtol, atol, hmax, wnodes):
             if status != 0:
                 break
         if order >= 1:
-            arc_field(z, s, p, F)
+            _arc_field(ka, z, s, p, F)
             if order >= 2:
-                arc_field_z(z, s, p, Fz)
-                arc_fill_z(z, nq, M, Zx)
+                _arc_field_z(ka, z, s, p, Fz)
+                arc_fill_z(ka, z, nq, M, Zx)
                 for a in range(NA):
                     acc = 0.0
                     for b in range(NA):

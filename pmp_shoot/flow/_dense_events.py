@@ -10,45 +10,47 @@ from numba import njit as _njit
 
 
 @_njit(cache=True)
-def _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd, nd):
+def _dense_coefficients(kd, z, znew, f0, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd, nd):
     """Coefficients of the 7th order interpolant of z[:nd] over the last step (nd = NY, or
     the whole augmented z with the variations)."""
+    NY = kd[_NY]
     if nd == NY:
-        _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp)
+        _dense_stages(kd, z, h, p, sigma, mode, lo, hi, u, K, tmp)
         for j in range(NY):
             _dense_row(z, znew, f0, h, K, Fd, j)
         return
-    _dense_stages_full(z, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, nd)
+    _dense_stages_full(kd, z, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, nd)
     for j in range(nd):
         _dense_row(z, znew, f0, h, K, Fd, j)
 
 
-@_njit(cache=True)
-def _dense_coefficients_events(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
+@_njit(cache=True, inline="always")
+def _dense_coefficients_events(kd, z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd):
     """The interpolant's coefficients only for the entries the event functions read."""
-    _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp)
-    for jj in range(EVENT_DEPS.shape[0]):
-        _dense_row(z, znew, f0, h, K, Fd, EVENT_DEPS[jj])
+    NE = kd[_NE]
+    _dense_stages(kd, z, h, p, sigma, mode, lo, hi, u, K, tmp)
+    for jj in range(kd[_NDEP]):
+        _dense_row(z, znew, f0, h, K, Fd, kd[_TABLES + NE + jj])
 
 
-@_njit(cache=True)
-def _dense_stages(z, h, p, sigma, mode, lo, hi, u, K, tmp):
+@_njit(cache=True, inline="always")
+def _dense_stages(kd, z, h, p, sigma, mode, lo, hi, u, K, tmp):
     """The three extra stages of DOP853's dense output (the y part)."""
+    NY = kd[_NY]
     for s in range(_RK_NS + 1, 16):
         _stage_state(z, h, K, s, NY, tmp)
-        set_controls(tmp, p, sigma, mode, lo, hi, u)
-        field(tmp, u, p, K[s])
+        _controlled_field(kd, tmp, p, sigma, mode, lo, hi, u, _k.row(K, s))
 
 
 @_njit(cache=True)
-def _dense_stages_full(z, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, nd):
+def _dense_stages_full(kd, z, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, nd):
     """The three extra stages of DOP853's dense output of the whole augmented z."""
     for s in range(_RK_NS + 1, 16):
         _stage_state(z, h, K, s, nd, tmp)
-        aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
+        aug_rhs(kd, tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.row(K, s))
 
 
-@_njit(cache=True)
+@_njit(cache=True, inline="always")
 def _dense_row(z, znew, f0, h, K, Fd, j):
     dy = znew[j] - z[j]
     Fd[0, j] = dy
@@ -61,7 +63,7 @@ def _dense_row(z, znew, f0, h, K, Fd, j):
         Fd[3 + r, j] = h * acc
 
 
-@_njit(cache=True)
+@_njit(cache=True, inline="always")
 def _dense_entry(z, Fd, x, j):
     """Entry j of z at the fraction x of the last step, from the interpolant."""
     acc = 0.0
@@ -81,23 +83,24 @@ def _dense_eval(z, Fd, x, out, nd):
         out[j] = _dense_entry(z, Fd, x, j)
 
 
-@_njit(cache=True)
-def _dense_eval_events(z, Fd, x, out):
+@_njit(cache=True, inline="always")
+def _dense_eval_events(kd, z, Fd, x, out):
     """Like _dense_eval, but only the entries of y that the event functions read."""
-    for jj in range(EVENT_DEPS.shape[0]):
-        j = EVENT_DEPS[jj]
+    NE = kd[_NE]
+    for jj in range(kd[_NDEP]):
+        j = kd[_TABLES + NE + jj]
         out[j] = _dense_entry(z, Fd, x, j)
 
 
 @_njit(cache=True)
-def _event_at(z, Fd, x, p, idx, ytmp, etmp):
-    _dense_eval_events(z, Fd, x, ytmp)
-    events(ytmp, p, etmp)
+def _event_at(kd, z, Fd, x, p, idx, ytmp, etmp):
+    _dense_eval_events(kd, z, Fd, x, ytmp)
+    _events(kd, ytmp, p, etmp)
     return etmp[idx]
 
 
 @_njit(cache=True)
-def _locate(z, Fd, xa, ga, xb, gb, p, idx, ytmp, etmp):
+def _locate(kd, z, Fd, xa, ga, xb, gb, p, idx, ytmp, etmp):
     """Zero of event idx on the interpolant in [xa, xb] (Illinois regula falsi)."""
     if ga == 0.0:
         return xa
@@ -109,7 +112,7 @@ def _locate(z, Fd, xa, ga, xb, gb, p, idx, ytmp, etmp):
         x = (xa * gb - xb * ga) / (gb - ga)
         if not (xa < x < xb):
             x = 0.5 * (xa + xb)
-        g = _event_at(z, Fd, x, p, idx, ytmp, etmp)
+        g = _event_at(kd, z, Fd, x, p, idx, ytmp, etmp)
         if g == 0.0 or (xb - xa) < 1e-16:
             return x
         if g * gb > 0.0:
@@ -128,30 +131,30 @@ def _locate(z, Fd, xa, ga, xb, gb, p, idx, ytmp, etmp):
 
 
 @_njit(cache=True)
-def _golden_min(z, Fd, xa, xb, sg, p, idx, ytmp, etmp):
+def _golden_min(kd, z, Fd, xa, xb, sg, p, idx, ytmp, etmp):
     """Minimizer and minimum of sg * e_idx on the interpolant over [xa, xb] (golden section)."""
     gr = 0.6180339887498949
     c = xb - gr * (xb - xa)
     d = xa + gr * (xb - xa)
-    fc = sg * _event_at(z, Fd, c, p, idx, ytmp, etmp)
-    fd = sg * _event_at(z, Fd, d, p, idx, ytmp, etmp)
+    fc = sg * _event_at(kd, z, Fd, c, p, idx, ytmp, etmp)
+    fd = sg * _event_at(kd, z, Fd, d, p, idx, ytmp, etmp)
     for _ in range(80):
         if fc < 0.0 or fd < 0.0 or (xb - xa) < 1e-10:
             break
         if fc < fd:
             xb, d, fd = d, c, fc
             c = xb - gr * (xb - xa)
-            fc = sg * _event_at(z, Fd, c, p, idx, ytmp, etmp)
+            fc = sg * _event_at(kd, z, Fd, c, p, idx, ytmp, etmp)
         else:
             xa, c, fc = c, d, fd
             d = xa + gr * (xb - xa)
-            fd = sg * _event_at(z, Fd, d, p, idx, ytmp, etmp)
+            fd = sg * _event_at(kd, z, Fd, d, p, idx, ytmp, etmp)
     if fc < fd:
         return c, fc
     return d, fd
 
 
-@_njit(cache=True)
+@_njit(cache=True, inline="always")
 def _sample_noise(evs, idx, nsamp):
     """The rounding-noise level of e_idx at the samples of a step: a dip must stand out of it."""
     scale = 0.0
@@ -160,7 +163,7 @@ def _sample_noise(evs, idx, nsamp):
     return 1e-13 * scale
 
 
-@_njit(cache=True)
+@_njit(cache=True, inline="always")
 def _may_dip(evs, sg, nsamp, idx):
     """Can sg * e_idx hide a pair of zeros between the samples of this step?  (A local minimum
     among the samples, or a rise at the first sample.)  The cheap test that decides whether
@@ -177,20 +180,21 @@ def _may_dip(evs, sg, nsamp, idx):
 
 
 @_njit(cache=True)
-def _hidden_pair(z, znew, Fd, f0, K, evs, sg, nsamp, p, idx, gradev, ytmp, etmp):
+def _hidden_pair(kd, z, znew, Fd, f0, K, evs, sg, nsamp, p, idx, gradev, ytmp, etmp):
     """First zero of a pair of zeros of e_idx hidden between two samples (2.0 if none).
 
     Candidates are the samples where sg * e has a local minimum, and the step's start if it
     decreases there but has risen again at the first sample (slopes from the stage derivatives).
     """
+    NY = kd[_NY]
     if not _may_dip(evs, sg, nsamp, idx):
         return 2.0
     noise = _sample_noise(evs, idx, nsamp)
-    events_grad(z, p, gradev)
+    _events_grad(kd, z, p, gradev)
     d0 = 0.0
     for j in range(NY):
         d0 += gradev[idx, j] * f0[j]
-    events_grad(znew, p, gradev)
+    _events_grad(kd, znew, p, gradev)
     d1 = 0.0
     for j in range(NY):
         d1 += gradev[idx, j] * K[_RK_NS, j]
@@ -206,10 +210,10 @@ def _hidden_pair(z, znew, Fd, f0, K, evs, sg, nsamp, p, idx, gradev, ytmp, etmp)
             continue
         xa = max(k - 1, 0) / nsamp
         xb = min(k + 1, nsamp) / nsamp
-        xm, fm = _golden_min(z, Fd, xa, xb, sg, p, idx, ytmp, etmp)
+        xm, fm = _golden_min(kd, z, Fd, xa, xb, sg, p, idx, ytmp, etmp)
         if fm < 0.0:
             ga = evs[max(k - 1, 0), idx]
             if sg * ga < 0.0:
                 ga = 0.0
-            return _locate(z, Fd, xa, ga, xm, sg * fm, p, idx, ytmp, etmp)
+            return _locate(kd, z, Fd, xa, ga, xm, sg * fm, p, idx, ytmp, etmp)
     return 2.0

@@ -54,27 +54,58 @@ _MAX_STEPS = 200000
 _PILEUP = 12          # this many consecutive events closer than 1e-9: chattering
 
 
-@_njit(cache=True)
-def aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    """Right-hand side of the augmented system (y, Phi), Phi stored row-major NY x ncol."""
-    set_controls(z, p, sigma, mode, lo, hi, u)
-    field(z, u, p, out)
-    if ncol == 0:
-        return
-    if not controls_vary(sigma, mode):
-        field_jac_apply(z, u, p, z, ncol, out)     # generated, sparse
-        return
-    field_jac(z, u, p, J)
-    control_jacobian(z, u, p, sigma, mode, J, Bu, du)
-    for r in range(NY):
-        for c in range(ncol):
-            out[NY + r * ncol + c] = 0.0
-        for k in range(NY):
-            jrk = J[r, k]
-            if jrk != 0.0:
-                base = NY + k * ncol
-                for c in range(ncol):
-                    out[NY + r * ncol + c] += jrk * z[base + c]
+# -- the problem's kernels, called through the descriptor kd ------------------------------------
+# Each is inlined into its caller (numba IR), and the arrays cross the call as data pointers:
+# an array argument of a call that is not inlined costs two atomic reference-count operations.
+
+@_njit(cache=True, inline="always")
+def aug_rhs(kd, z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    """Right-hand side of the augmented system (y, Phi), Phi stored row-major NY x ncol, into the
+    pointer out: the problem's ``aug_field`` (controls, field, variational equations in one call)."""
+    _k.c_aug_field(kd[_S_AUG_FIELD], (_k.ptr(z), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo), _k.ptr(hi),
+                                     ncol, _k.ptr(u), _k.ptr(J), _k.ptr(Bu), _k.ptr(du), out))
+
+
+@_njit(cache=True, inline="always")
+def _controlled_field(kd, y, p, sigma, mode, lo, hi, u, out):
+    """The maximizing controls u at y, then F(y, u) into the pointer out."""
+    _k.c_controlled_field(kd[_S_CONTROLLED_FIELD], (_k.ptr(y), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo),
+                                                   _k.ptr(hi), _k.ptr(u), out))
+
+
+@_njit(cache=True, inline="always")
+def _events(kd, y, p, out):
+    _k.c_events(kd[_S_EVENTS], (_k.ptr(y), _k.ptr(p), _k.ptr(out)))
+
+
+@_njit(cache=True, inline="always")
+def _events_grad(kd, y, p, out):
+    _k.c_events_grad(kd[_S_EVENTS_GRAD], (_k.ptr(y), _k.ptr(p), _k.ptr(out)))
+
+
+@_njit(cache=True, inline="always")
+def _control_bounds(kd, p, lo, hi):
+    _k.c_control_bounds(kd[_S_CONTROL_BOUNDS], (_k.ptr(p), _k.ptr(lo), _k.ptr(hi)))
+
+
+@_njit(cache=True, inline="always")
+def _hamiltonian(kd, y, u, p):
+    return _k.c_hamiltonian(kd[_S_HAMILTONIAN], (_k.ptr(y), _k.ptr(u), _k.ptr(p)))
+
+
+@_njit(cache=True, inline="always")
+def _lagrangian(kd, y, u, p):
+    return _k.c_lagrangian(kd[_S_LAGRANGIAN], (_k.ptr(y), _k.ptr(u), _k.ptr(p)))
+
+
+@_njit(cache=True, inline="always")
+def _penalty(kd, i, u, p):
+    return _k.c_penalty(kd[_S_PENALTY], (i, _k.ptr(u), _k.ptr(p)))
+
+
+@_njit(cache=True, inline="always")
+def _switching(kd, y, u, p, out):
+    _k.c_switching(kd[_S_SWITCHING], (_k.ptr(y), _k.ptr(u), _k.ptr(p), _k.ptr(out)))
 
 
 @_njit(cache=True, inline="always")       # in the callers' IR: the step's hot loop pays no call
@@ -91,17 +122,16 @@ def _stage_state(z, h, K, s, n, tmp):
 
 
 @_njit(cache=True)
-def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew):
+def _rk_step(kd, z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew):
     """One DOP853 step from z (with derivative f0): znew and stages K[0..12]."""
     for j in range(nz):
         K[0, j] = f0[j]
     for s in range(1, _RK_NS):
         _stage_state(z, h, K, s, nz, tmp)
         if ncol == 0:   # calling the field directly is ~3x faster than through aug_rhs
-            set_controls(tmp, p, sigma, mode, lo, hi, u)
-            field(tmp, u, p, K[s])
+            _controlled_field(kd, tmp, p, sigma, mode, lo, hi, u, _k.row(K, s))
         else:
-            aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[s])
+            aug_rhs(kd, tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.row(K, s))
     for j in range(nz):
         znew[j] = z[j]
     for q in range(_RK_NS):
@@ -110,10 +140,9 @@ def _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, z
             for j in range(nz):
                 znew[j] += b * K[q, j]
     if ncol == 0:
-        set_controls(znew, p, sigma, mode, lo, hi, u)
-        field(znew, u, p, K[_RK_NS])
+        _controlled_field(kd, znew, p, sigma, mode, lo, hi, u, _k.row(K, _RK_NS))
     else:
-        aug_rhs(znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K[_RK_NS])
+        aug_rhs(kd, znew, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.row(K, _RK_NS))
 
 
 @_njit(cache=True)
@@ -122,7 +151,7 @@ def _error_norm(z, znew, K, h, nz, rtol, atol):
     return _error_norm_buf(z, znew, K, h, nz, rtol, atol, _np.empty(nz), _np.empty(nz))
 
 
-@_njit(cache=True)
+@_njit(cache=True, inline="always")
 def _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v):
     """`_error_norm` with work arrays supplied (the integrator's hot path)."""
     for j in range(nz):
@@ -148,7 +177,7 @@ def _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v):
 
 
 @_njit(cache=True)
-def _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu, du,
+def _initial_step(kd, z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu, du,
                   tmp, f1):
     """Hairer's starting step size (as in scipy.integrate._ivp.common.select_initial_step)."""
     d0 = 0.0
@@ -166,7 +195,7 @@ def _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, n
     h0 = min(h0, t1 - t0, hmax)
     for j in range(nz):
         tmp[j] = z[j] + h0 * f0[j]
-    aug_rhs(tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f1)
+    aug_rhs(kd, tmp, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.ptr(f1))
     d2 = 0.0
     for j in range(nz):
         sc = atol + rtol * abs(z[j])
@@ -197,15 +226,15 @@ def _event_order(roots, order):
         order[j] = k
 
 
-@_njit(cache=True)
-def _watched(e, mode, detect):
+@_njit(cache=True, inline="always")
+def _watched(kd, e, mode, detect):
     """Is event e located (its control in standard mode and detected)?"""
-    c = EVENT_CONTROL[e]
+    c = kd[_TABLES + e]
     return mode[c] == 0 and detect[c]
 
 
 @_njit(cache=True)
-def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events, sim_tol, nsamp,
+def flow(kd, z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events, sim_tol, nsamp,
          t_eval, eval_full):
     """Integrate the augmented state-costate system from t0 to t1 with events.
 
@@ -216,6 +245,9 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     Returns (status, t_end, z_end, nsteps, nreject, nev, ev_t, ev_i, ev_slope, ev_group, sigma_end,
     y_eval, n_eval_filled, sigma_start).
     """
+    NY = kd[_NY]
+    NU = kd[_NU]
+    NE = kd[_NE]
     nz = NY + NY * ncol
     nd = nz if eval_full else NY
     z = z0.copy()
@@ -255,9 +287,9 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
     k_eval = 0
     while k_eval < n_eval and t_eval[k_eval] < t0:
         k_eval += 1
-    control_bounds(p, lo, hi)
+    _control_bounds(kd, p, lo, hi)
     sigma = sigma0.copy()
-    events(z, p, ev)
+    _events(kd, z, p, ev)
     for i in range(NE):
         if sigma[i] == 0:
             sigma[i] = 1 if ev[i] >= 0.0 else -1
@@ -271,11 +303,11 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
         for j in range(nd):
             y_eval[k_eval, j] = z[j]
         k_eval += 1
-    aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f0)
+    aug_rhs(kd, z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.ptr(f0))
     if t1 <= t0:
         return (status, t, z, 0, 0, nev, ev_t[:0], ev_i[:0], ev_slope[:0], ev_group[:0], sigma,
                 y_eval, k_eval, sigma_start)
-    h = _initial_step(z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu,
+    h = _initial_step(kd, z, f0, nz, t0, t1, hmax, rtol, atol, p, sigma, mode, lo, hi, ncol, u, J, Bu,
                       du, tmp, f1)
     nsteps = 0
     nreject = 0
@@ -294,7 +326,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
         if t + h >= t1 or t + 1.000001 * h >= t1:
             h = t1 - t
             last = True
-        _rk_step(z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
+        _rk_step(kd, z, f0, h, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
         err = _error_norm_buf(z, znew, K, h, nz, rtol, atol, e5v, e3v)
         if not (err == err) or not _np.isfinite(znew[0]):
             # non-finite: shrink, and give up if that does not help
@@ -312,27 +344,27 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             continue
         # accepted candidate: look for events on the dense output
         if k_eval < n_eval and t_eval[k_eval] <= t + h:
-            _dense_coefficients(z, znew, f0, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd, nd)
+            _dense_coefficients(kd, z, znew, f0, h, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd, nd)
         else:
-            _dense_coefficients_events(z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
+            _dense_coefficients_events(kd, z, znew, f0, h, p, sigma, mode, lo, hi, u, K, tmp, Fd)
         xstar = 2.0
         any_event = False
         # (the samples go through the 1-d buffer esamp: a row view evs[k] costs two atomic
         # reference-count operations per sample)
-        events(z, p, esamp)
+        _events(kd, z, p, esamp)
         for i in range(NE):
             evs[0, i] = esamp[i]
         for k in range(1, nsamp + 1):
             if k == nsamp:
-                events(znew, p, esamp)
+                _events(kd, znew, p, esamp)
             else:
-                _dense_eval_events(z, Fd, k / nsamp, ytmp)
-                events(ytmp, p, esamp)
+                _dense_eval_events(kd, z, Fd, k / nsamp, ytmp)
+                _events(kd, ytmp, p, esamp)
             for i in range(NE):
                 evs[k, i] = esamp[i]
         for i in range(NE):
             roots[i] = 2.0
-            if not _watched(i, mode, detect):
+            if not _watched(kd, i, mode, detect):
                 continue
             for k in range(1, nsamp + 1):
                 if sigma[i] * evs[k, i] < 0.0:
@@ -340,7 +372,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                     ga = evs[k - 1, i]
                     if sigma[i] * ga < 0.0:
                         ga = 0.0   # only at the step's start, just after an event: noise
-                    x = _locate(z, Fd, xa, ga, k / nsamp, evs[k, i], p, i, ytmp, etmp)
+                    x = _locate(kd, z, Fd, xa, ga, k / nsamp, evs[k, i], p, i, ytmp, etmp)
                     if t + x * h - last_ev[i] <= 1e-12 * max(1.0, abs(t)):
                         continue   # the rounding noise of e_i at its own event: not an event
                     roots[i] = x
@@ -349,7 +381,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             if roots[i] > 1.0 and _may_dip(evs, sigma[i], nsamp, i):
                 # no sign change at the samples: a dip of sigma*e between samples can still
                 # hide two zeros (a short arc); minimize it on the interpolant where it dips
-                roots[i] = _hidden_pair(z, znew, Fd, f0, K, evs, sigma[i], nsamp, p, i, gradev,
+                roots[i] = _hidden_pair(kd, z, znew, Fd, f0, K, evs, sigma[i], nsamp, p, i, gradev,
                                         ytmp, etmp)
                 if roots[i] <= 1.0:
                     any_event = True
@@ -387,13 +419,13 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
         hs = xstar * h
         for _ in range(6):
             if hs > 0.0:
-                _rk_step(z, f0, hs, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
+                _rk_step(kd, z, f0, hs, nz, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, znew)
             else:
                 for j in range(nz):
                     znew[j] = z[j]
                     K[_RK_NS, j] = f0[j]
-            events(znew, p, ev)
-            events_grad(znew, p, gradev)
+            _events(kd, znew, p, ev)
+            _events_grad(kd, znew, p, gradev)
             slope = 0.0
             for j in range(NY):
                 slope += gradev[first, j] * K[_RK_NS, j]
@@ -404,7 +436,7 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
                 break
             hs += delta
         if hs > 0.0:
-            _dense_coefficients(z, znew, f0, hs, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd,
+            _dense_coefficients(kd, z, znew, f0, hs, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, K, tmp, Fd,
                                 nd)
             while k_eval < n_eval and t_eval[k_eval] <= t + hs:
                 _dense_eval(z, Fd, (t_eval[k_eval] - t) / hs, ytmp, nd)
@@ -417,9 +449,9 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
         nsteps += 1
         # other events about to happen within sim_tol (e ~ 0, moving to the wrong side):
         # part of the same, simultaneous, event
-        events(z, p, ev)
+        _events(kd, z, p, ev)
         for j in range(NE):
-            if not _watched(j, mode, detect) or roots[j] == xstar:
+            if not _watched(kd, j, mode, detect) or roots[j] == xstar:
                 continue
             sl = 0.0
             for q in range(NY):
@@ -431,19 +463,17 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
         # group of simultaneous events, in the order of their located times
         _event_order(roots, order)
         ngroup += 1
-        events_grad(z, p, gradev)
+        _events_grad(kd, z, p, gradev)
         for oi in range(NE):
             i = order[oi]
             if roots[i] > 1.0 or (roots[i] - xstar) * h > sim_tol * max(1.0, abs(ts)):
                 continue
-            set_controls(z, p, sigma, mode, lo, hi, u)
-            field(z, u, p, fm)
+            _controlled_field(kd, z, p, sigma, mode, lo, hi, u, _k.ptr(fm))
             slope = 0.0
             for j in range(NY):
                 slope += gradev[i, j] * fm[j]
             sigma[i] = -sigma[i]
-            set_controls(z, p, sigma, mode, lo, hi, u)
-            field(z, u, p, fp)
+            _controlled_field(kd, z, p, sigma, mode, lo, hi, u, _k.ptr(fp))
             if ncol > 0 and slope != 0.0:
                 for c in range(ncol):
                     gp = 0.0
@@ -469,42 +499,45 @@ def flow(z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_events
             status = STATUS_CHATTERING
             nev = min(nev, max_events)
             break
-        aug_rhs(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, f0)
+        aug_rhs(kd, z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, _k.ptr(f0))
         rejected = False
     return (status, t, z, nsteps, nreject, nev, ev_t[:nev], ev_i[:nev], ev_slope[:nev],
             ev_group[:nev], sigma, y_eval, k_eval, sigma_start)
 
 
 @_njit(cache=True)
-def _penalties(u, p, mode):
+def _penalties(kd, u, p, mode):
     """eps times the sum of psi(u_i) over the regularized controls (eps = p[NP - 1])."""
+    NU = kd[_NU]
+    NP = kd[_NP]
     acc = 0.0
     for i in range(NU):
         if mode[i] == 2:
-            acc += p[NP - 1] * penalty(i, u, p)
+            acc += p[NP - 1] * _penalty(kd, i, u, p)
     return acc
 
 
 @_njit(cache=True)
-def eval_point(y, p, sigma, mode, u, f, ev, sw):
+def eval_point(kd, y, p, sigma, mode, u, f, ev, sw):
     """At y: the controls u, the field f, the events ev, the switching functions sw; returns
     (H, L), both with the regularization penalty (H - eps psi, L + eps psi) where it applies."""
+    NU = kd[_NU]
     lo = _np.empty(NU)
     hi = _np.empty(NU)
-    control_bounds(p, lo, hi)
-    set_controls(y, p, sigma, mode, lo, hi, u)
-    field(y, u, p, f)
-    events(y, p, ev)
-    switching(y, u, p, sw)
-    pen = _penalties(u, p, mode)
-    return hamiltonian(y, u, p) - pen, lagrangian(y, u, p) + pen
+    _control_bounds(kd, p, lo, hi)
+    _controlled_field(kd, y, p, sigma, mode, lo, hi, u, _k.ptr(f))
+    _events(kd, y, p, ev)
+    _switching(kd, y, u, p, sw)
+    pen = _penalties(kd, u, p, mode)
+    return _hamiltonian(kd, y, u, p) - pen, _lagrangian(kd, y, u, p) + pen
 
 
 @_njit(cache=True)
-def eval_grid(Y, p, S, mode, U, H, L, EV, SW):
+def eval_grid(kd, Y, p, S, mode, U, H, L, EV, SW):
     """`eval_point` at every row of Y with the branch signs S (one row each)."""
+    NY = kd[_NY]
     f = _np.empty(NY)
     for k in range(Y.shape[0]):
-        h, l = eval_point(Y[k], p, S[k], mode, U[k], f, EV[k], SW[k])
+        h, l = eval_point(kd, Y[k], p, S[k], mode, U[k], f, EV[k], SW[k])
         H[k] = h
         L[k] = l

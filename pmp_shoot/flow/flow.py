@@ -25,7 +25,8 @@ from ..problem.codegen import MODE_REGULARIZED, MODE_SINGULAR, MODE_STANDARD
 from ..problem.derivation import Derivation, derive
 from ..problem.statement import NumericData, Problem
 from ..results import Result
-from .compiled import compiled_module
+from ._kernels import arc_descriptor, flow_descriptor
+from .compiled import compiled_core, compiled_module
 
 STATUS_NAMES = {
     0: "ok",
@@ -141,6 +142,10 @@ class HamiltonianFlow:
             raise InputError(f"nsamp must lie in [2, 64], got {nsamp}")
         self.problem = problem
         self.kernels = k = compiled_module(problem)
+        self._core = compiled_core()
+        self._kd = flow_descriptor(k)
+        self._kd_special: np.ndarray | None = None
+        self._ka: np.ndarray | None = None
         self.rtol, self.atol, self.hmax = float(rtol), float(atol), float(hmax)
         self.max_events, self.sim_tol, self.nsamp = int(max_events), float(sim_tol), int(nsamp)
         self.n, self.m = problem.n, problem.m
@@ -150,7 +155,9 @@ class HamiltonianFlow:
         self.event_kind: tuple[str, ...] = tuple(k.EVENT_KINDS)
         self.law_kinds: tuple[str, ...] = tuple(k.LAW_KINDS)
         self.terminal_kinds: tuple[str, ...] = tuple(k.TERMINAL_KINDS)
-        self.terminal_labels: tuple[str, ...] = tuple(k.TERMINAL_LABELS)
+        self.terminal_labels: tuple[str, ...] = tuple(
+            f"{problem.states[i]}(t_f) = {problem.final[i]}" if kind == "fixed" else label     # values: run time
+            for kind, i, label in zip(k.TERMINAL_KINDS, k.TERMINAL_INDEX, k.TERMINAL_LABELS))
         self.nnu = int(k.NNU)
         self._control_events = tuple(tuple(e for e in range(self.ne) if self.event_control[e] == j)
                                      for j in range(self.m))
@@ -344,6 +351,22 @@ class HamiltonianFlow:
         return md is self._standard or not md.any()
 
     # -- pointwise quantities ------------------------------------------------------------------------
+
+    def _descriptor(self, md: np.ndarray) -> np.ndarray:
+        """The kernels' descriptor for the modes ``md``: the standard control laws, or (compiled
+        on first use) the special ones that also know the singular and regularized modes."""
+        if self._standard_modes(md):
+            return self._kd
+        if self._kd_special is None:
+            self._kd_special = flow_descriptor(self.kernels, special=True)
+        return self._kd_special
+
+    def arc_sweep(self, *args: Any) -> tuple:
+        """The compiled arc sweep (`pmp_shoot.flow._arc_sweep.arc_sweep`) of a bang-bang problem,
+        its kernels compiled on first use."""
+        if self._ka is None:
+            self._ka = arc_descriptor(self.kernels)
+        return self._core.arc_sweep(self._ka, *args)
     def events(self, y: np.ndarray) -> np.ndarray:
         """The event functions at y (switching functions of bang controls, saturation functions)."""
         out = np.empty(self.ne)
@@ -362,8 +385,7 @@ class HamiltonianFlow:
         y = self.state_costate(y)
         s, md = self.sigma_vector(sigma, y), self.mode_vector(mode)
         u, f, ev, sw = np.empty(self.m), np.empty(self.ny), np.empty(self.ne), np.empty(self.m)
-        fn = self.kernels.eval_point if self._standard_modes(md) else self.kernels.eval_point_special
-        h, lag = fn(y, self.p, s, md, u, f, ev, sw)
+        h, lag = self._core.eval_point(self._descriptor(md), y, self.p, s, md, u, f, ev, sw)
         return {"u": u, "f": f, "e": ev, "phi": sw, "H": float(h), "L": float(lag)}
 
     def controls(self, y: np.ndarray, sigma: Sequence[int] | None = None,
@@ -397,8 +419,7 @@ class HamiltonianFlow:
         md = self.mode_vector(mode)
         U, H, L = np.empty((k, self.m)), np.empty(k), np.empty(k)
         EV, SW = np.empty((k, self.ne)), np.empty((k, self.m))
-        fn = self.kernels.eval_grid if self._standard_modes(md) else self.kernels.eval_grid_special
-        fn(Y, self.p, S, md, U, H, L, EV, SW)
+        self._core.eval_grid(self._descriptor(md), Y, self.p, S, md, U, H, L, EV, SW)
         return {"u": U, "H": H, "L": L, "e": EV, "phi": SW}
 
     def field_jacobian(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -416,7 +437,7 @@ class HamiltonianFlow:
         nu = np.zeros(nnu) if nu is None else np.ascontiguousarray(nu, dtype=float)
         rows = len(self.terminal_kinds)
         r = np.empty(rows)
-        self.kernels.terminal(y, nu, self.p, r)
+        self.kernels.terminal(y, nu, self.p, self.xf, r)
         if not gradients:
             return r, None, None
         gy, gn = np.empty((rows, self.ny)), np.empty((rows, nnu))
@@ -484,10 +505,10 @@ class HamiltonianFlow:
         if not math.isfinite(np.add.reduce(y0)):
             return FlowResult(converged=False, reason=STATUS_NAMES[4], status=4, t=t0, y=y0, jacobian=None,
                               sigma_start=s0, sigma_end=s0, nsteps=0, nreject=0)
-        integrate = self.kernels.flow if self._standard_modes(md) else self.kernels.flow_special
+        kd = self._descriptor(md)
         try:
             (status, t, z, nsteps, nreject, _nev, ev_t, ev_i, ev_slope, ev_group, sigma, y_eval, _,
-             sigma_start) = integrate(z0, ncol, t0, t1, self.p, s0, md, det, self.rtol, self.atol, self.hmax,
+             sigma_start) = self._core.flow(kd, z0, ncol, t0, t1, self.p, s0, md, det, self.rtol, self.atol, self.hmax,
                                       self.max_events, self.sim_tol, self.nsamp, te, bool(eval_jacobian))
         except ZeroDivisionError:       # u_sing = -A/B with B = 0: the compiled kernels keep Python's semantics
             return FlowResult(converged=False, reason=STATUS_NAMES[5], status=5, t=t0, y=y0, jacobian=None,

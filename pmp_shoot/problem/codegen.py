@@ -24,6 +24,7 @@ same module, which `pmp_shoot.flow.compiled` writes to disk and numba caches.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import sympy as sp
@@ -149,7 +150,8 @@ def kernel_source(d: Derivation) -> str:
         f"LAW_KINDS = {tuple(law.kind for law in d.laws)!r}\n"
         f"EVENT_KINDS = {tuple(e.kind for e in d.events)!r}\n"
         f"TERMINAL_KINDS = {tuple(c.kind for c in d.terminal)!r}\n"
-        f"TERMINAL_LABELS = {tuple(c.label for c in d.terminal)!r}\n"
+        f"TERMINAL_LABELS = {tuple(c.label for c in d.terminal)!r}  # fixed values: filled by the flow\n"
+        f"TERMINAL_INDEX = {tuple(c.index for c in d.terminal)!r}\n"
         f"SMOOTH_CONTROLS = {tuple(law.index for law in d.laws if law.kind == 'smooth')!r}\n"
         f"CONTROL_BRANCHES = {_branch_table(d)!r}\n"
         f"LEGENDRE_CONTROLS = {tuple(law.index for law in d.laws if law.legendre_hessian is not None)!r}\n\n\n"]
@@ -200,7 +202,20 @@ def kernel_source(d: Derivation) -> str:
     parts += _terminal(d, mp)
     if all(law.kind == "bang" for law in d.laws):
         parts.append(arc_kernel_source(d))
-    return "".join(parts)
+    return _inlined("".join(parts))
+
+
+#: the kernels inlined (numba IR) into the pointer wrappers the integrator calls: one call per
+#: right-hand side, and the wrappers' array views need no reference counts
+_INLINED = ("field", "set_controls", "set_controls_special", "controlled_field", "controlled_field_special",
+            "aug_field", "aug_field_special", "field_jac_apply", "controls_vary", "controls_vary_special", "events",
+            "events_grad", "control_bounds", "hamiltonian", "lagrangian", "switching", "penalty", "arc_field",
+            "arc_field_z", "arc_field_zz")
+
+
+def _inlined(source: str) -> str:
+    pattern = re.compile(r"^@njit\(cache=True\)\ndef (" + "|".join(_INLINED) + r")\(", re.M)
+    return pattern.sub(lambda m: f'@njit(cache=True, inline="always")\ndef {m.group(1)}(', source)
 
 
 def branch_plan(d: Derivation) -> list[list[tuple[tuple[tuple[int, int], ...], Any, str, bool]]]:
@@ -296,7 +311,110 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list
                "    for r in range(Y.shape[0]):\n        maximum_violation(Y[r], U[r], p, OUT[r])\n\n\n")
     out += _branch_functions(d, plan, reg, arcs, special=False)
     out += _branch_functions(d, plan, reg, arcs, special=True)
+    out += [_FIELD_CALLS.format(sfx=""), _FIELD_CALLS.format(sfx="_special"), _POINTER_WRAPPERS]
     return out
+
+
+#: the integrator's two right-hand sides, in the kernel module so that the control law, the field
+#: and the variational equations are one call from the integrator (compiled together, inlined)
+_FIELD_CALLS = '''@njit(cache=True)
+def controlled_field{sfx}(y, p, sigma, mode, lo, hi, u, out):
+    """The maximizing controls u at y, then the field F(y, u) into out."""
+    set_controls{sfx}(y, p, sigma, mode, lo, hi, u)
+    field(y, u, p, out)
+
+
+@njit(cache=True)
+def aug_field{sfx}(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
+    controls, the field, and Phi' = (dF/dy + dF/du du/dy) Phi (sparse when no control varies)."""
+    set_controls{sfx}(z, p, sigma, mode, lo, hi, u)
+    field(z, u, p, out)
+    if ncol == 0:
+        return
+    if not controls_vary{sfx}(sigma, mode):
+        field_jac_apply(z, u, p, z, ncol, out)
+        return
+    field_jac(z, u, p, J)
+    control_jacobian{sfx}(z, u, p, sigma, mode, J, Bu, du)
+    for r in range(NY):
+        for c in range(ncol):
+            out[NY + r * ncol + c] = 0.0
+        for k in range(NY):
+            jrk = J[r, k]
+            if jrk != 0.0:
+                base = NY + k * ncol
+                for c in range(ncol):
+                    out[NY + r * ncol + c] += jrk * z[base + c]
+
+
+'''
+
+#: the kernels the compiled integrator calls (`pmp_shoot.flow._kernels`), taking data pointers and
+#: viewing them as arrays of the problem's sizes (views without reference counts)
+_POINTER_WRAPPERS = '''@njit(cache=True)
+def controlled_field_ptr(y, p, sigma, mode, lo, hi, u, out):
+    controlled_field(carray(y, NY), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
+                     carray(hi, NU), carray(u, NU), carray(out, NY))
+
+
+@njit(cache=True)
+def controlled_field_ptr_special(y, p, sigma, mode, lo, hi, u, out):
+    controlled_field_special(carray(y, NY), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
+                             carray(hi, NU), carray(u, NU), carray(out, NY))
+
+
+@njit(cache=True)
+def aug_field_ptr(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    nz = NY * (1 + ncol)
+    aug_field(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU), carray(hi, NU),
+              ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY), carray(out, nz))
+
+
+@njit(cache=True)
+def aug_field_ptr_special(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    nz = NY * (1 + ncol)
+    aug_field_special(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
+                      carray(hi, NU), ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY),
+                      carray(out, nz))
+
+
+@njit(cache=True)
+def events_ptr(y, p, out):
+    events(carray(y, NY), carray(p, NP), carray(out, NE))
+
+
+@njit(cache=True)
+def events_grad_ptr(y, p, out):
+    events_grad(carray(y, NY), carray(p, NP), carray(out, (NE, NY)))
+
+
+@njit(cache=True)
+def control_bounds_ptr(p, lo, hi):
+    control_bounds(carray(p, NP), carray(lo, NU), carray(hi, NU))
+
+
+@njit(cache=True)
+def hamiltonian_ptr(y, u, p):
+    return hamiltonian(carray(y, NY), carray(u, NU), carray(p, NP))
+
+
+@njit(cache=True)
+def lagrangian_ptr(y, u, p):
+    return lagrangian(carray(y, NY), carray(u, NU), carray(p, NP))
+
+
+@njit(cache=True)
+def penalty_ptr(i, u, p):
+    return penalty(i, carray(u, NU), carray(p, NP))
+
+
+@njit(cache=True)
+def switching_ptr(y, u, p, out):
+    switching(carray(y, NY), carray(u, NU), carray(p, NP), carray(out, NU))
+
+
+'''
 
 
 def _branch_functions(d: Derivation, plan: list, reg: dict, arcs: dict[int, SingularArc], special: bool
@@ -441,10 +559,13 @@ def _singular(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list[str
 
 
 def _terminal(d: Derivation, mp: dict) -> list[str]:
-    """terminal(y, nu, p, out) and its gradients in y and nu."""
+    """terminal(y, nu, p, xf, out) and its gradients in y and nu.  A fixed final value is read
+    from ``xf`` (the final values at the parameters, `Problem.numeric`): run-time data, so that
+    editing it does not change the kernels."""
     y, nu = d.y, d.nu
-    rows = [c.expr for c in d.terminal]
-    out = [function("terminal", "y, nu, p, out", [(f"out[{k}]", e) for k, e in enumerate(rows)], mp,
+    xf = [sp.Symbol(f"xf[{c.index}]", real=True) for c in d.terminal]
+    rows = [y[c.index] - xf[k] if c.kind == "fixed" else c.expr for k, c in enumerate(d.terminal)]
+    out = [function("terminal", "y, nu, p, xf, out", [(f"out[{k}]", e) for k, e in enumerate(rows)], mp,
                     "Terminal conditions at t_f (fixed values, transversality, manifold).")]
     out.append(function("terminal_grad_y", "y, nu, p, out",
                         [(f"out[{k}, {j}]", sp.diff(e, y[j])) for k, e in enumerate(rows) for j in range(len(y))],
@@ -495,8 +616,13 @@ def arc_kernel_source(d: Derivation) -> str:
         return text + "\n\n"
 
     head = f"NA = {len(w)}\nNPA = {len(params)}\nARC_COST = {bool(cost_state)}\n\n\n"
+    wrappers = "".join(
+        f"@njit(cache=True)\ndef {name}_ptr(y, s, p, out):\n"
+        f"    {name}(carray(y, NA), carray(s, {pr.m}), carray(p, NPA), carray(out, {shape}))\n\n\n"
+        for name, shape in (("arc_field", "NA"), ("arc_field_z", "(NA, NA + NPA)"),
+                            ("arc_field_zz", "(NA, NA + NPA, NA + NPA)")))
     return (head + fn("arc_field", "The field on an arc with control signs s (cost state last).",
                       [(f"out[{a}]", F[a]) for a in range(len(F))], False)
             + fn("arc_field_z", "dF/dz, z = (w, p): NA x (NA + NPA).",
                  [(f"out[{a}, {b}]", Fz[a][b]) for a in range(len(F)) for b in range(len(zvars))], True)
-            + fn("arc_field_zz", "d2F/dz2, z = (w, p).", hess, True))
+            + fn("arc_field_zz", "d2F/dz2, z = (w, p).", hess, True) + wrappers)

@@ -373,18 +373,26 @@ class Problem:
     def final_free(self) -> tuple[bool, ...]:
         return tuple(e is None for e in self.final)
 
-    def fingerprint(self) -> str:
-        """A hash of everything that defines the problem (boundary values and defaults included)."""
-        text = repr((self.name, [sp.srepr(s) for s in self.states],
+    def fingerprint(self, structure: bool = False) -> str:
+        """A hash of everything that defines the problem (boundary values and defaults included).
+
+        With ``structure``, of what shapes its derived system only (the compile cache's key,
+        `pmp_shoot.flow.compiled`): without the name, the stated conditions on the parameters,
+        the boundary values and a fixed t_f -- numbers the solvers take at run time -- but with
+        which boundary components are fixed and whether t_f is free."""
+        if structure:
+            ends = ([e is None for e in self.initial], [e is None for e in self.final])
+            head: tuple = ()
+        else:
+            ends = ([sp.srepr(e) for e in self.initial], [sp.srepr(e) for e in self.final])
+            head = (self.name, sp.srepr(self.final_time), [(sp.srepr(r), m) for r, m in self.conditions])
+        text = repr((head, [sp.srepr(s) for s in self.states],
                      [(sp.srepr(c.symbol), sp.srepr(sp.sympify(c.lower)), sp.srepr(sp.sympify(c.upper)), c.law_name)
                       for c in self.controls], [(b.names, sp.srepr(sp.sympify(b.radius))) for b in self.balls],
                      [sp.srepr(e) for e in self.dynamics], sp.srepr(self.lagrange), sp.srepr(self.mayer),
                      [sp.srepr(e) for e in self.terminal_manifold],
                      [sp.srepr(s) for s in self.parameters], sorted(self.defaults.items()),
-                     self.tf_free, sp.srepr(self.final_time),
-                     [sp.srepr(e) for e in self.initial], [sp.srepr(e) for e in self.final],
-                     [(sp.srepr(r), m) for r, m in self.conditions],
-                     [(c.kind, sp.srepr(c.expr)) for c in self.path_constraints]))
+                     self.tf_free, ends, [(c.kind, sp.srepr(c.expr)) for c in self.path_constraints]))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def __repr__(self) -> str:
