@@ -155,3 +155,29 @@ def test_verify_command_harmonic(tmp_path, T, code):
         assert c["verdict"] == "not a local minimum"
         assert abs(c["conjugate_times"][0] - math.pi) < 1e-8
     assert d["ssc"] is None and d["arc_optimization"] is None
+
+
+def test_saturated_arcs_are_not_conjugate_times():
+    """min 1/2 int u^2, x1' = x2, x2' = u, |u| <= 5, (-1, 0) -> (0, 0), t_f = 1 (written here).
+    By symmetry u = 5 on [0, tau], 5 (1 - 2t) / (1 - 2 tau) on [tau, 1 - tau], -5 after; the
+    displacement 1 gives (1/2 - tau)^2 = 3/20, lambda1 = 5 / (1/2 - tau), lambda2(0) = lambda1 / 2.
+    On the initial saturated arc the Jacobi fields' state part is 0 (det M = 0 there: no conjugate
+    time), and convexity makes the extremal the global minimum: never "not a local minimum"."""
+    x1, x2, u = sp.symbols("x1 x2 u", real=True)
+    from pmp_shoot import Control, solve
+    from pmp_shoot.solution.guess import Guess
+
+    problem = Problem(name="saturated_energy_test", states=(x1, x2), controls=(Control(u, -5, 5),),
+                      dynamics=(x2, u), lagrange=u ** 2 / 2, final_time=1.0, initial=(-1.0, 0.0), final=(0.0, 0.0))
+    L = math.sqrt(3 / 20)
+    ext = solve(problem, Guess(costate0=[12.0, 6.0], tf=1.0))
+    assert ext.converged
+    np.testing.assert_allclose(ext.costate0, [5 / L, 2.5 / L], rtol=1e-9)
+    fl = HamiltonianFlow(problem)
+    rep = conjugate_points(fl, segments_of(fl, ext))
+    assert rep.verdict == "local minimum", rep.reason
+    assert rep.conjugate_times == []
+    (a0, a1), (b0, b1) = rep.saturated_arcs
+    spacing = 1.0 / (rep.grid - 1) + 1e-12
+    assert a0 <= spacing and abs(a1 - (0.5 - L)) <= 2 * spacing
+    assert abs(b0 - (0.5 + L)) <= 2 * spacing and b1 == pytest.approx(1.0)

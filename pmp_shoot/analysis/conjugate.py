@@ -153,12 +153,17 @@ class ConjugateReport(Result):
     tf: float
     legendre: dict
     grid: int
-    min_singular_value: float         # smallest normalized singular value of M on the grid over [t_f/10, t_f]
+    min_singular_value: float         # smallest normalized singular value of M over [t_f/10, t_f] off saturated arcs
     singular_value_tf: float          # the same at t_f
     determinant: list[float] = field(default_factory=list)   # normalized det M on the grid (JSON: kept short)
     times: list[float] = field(default_factory=list)
     pieces: list[dict] = field(default_factory=list)
     limits: str = ""
+    #: the arcs where a smooth control is saturated ([t0, t1]): the test restarts at the end of an
+    #: initial one and disregards the zeros of det M inside them (the control's variations vanish
+    #: there: its Riccati equation is linear, no conjugate time lies on a saturated arc)
+    saturated_arcs: list[list[float]] = field(default_factory=list)
+    on_saturated_arcs: list[float] = field(default_factory=list)   # the zeros of det M disregarded
 
 
 def _columns(flow: HamiltonianFlow, E: np.ndarray, y0: np.ndarray, sigma0, mode, free_tf: bool) -> np.ndarray:
@@ -251,6 +256,36 @@ def _locate(flow, fields: JacobiFields, segments, mat: _TestMatrix, values: np.n
     return sorted(roots)
 
 
+def _saturated(flow: HamiltonianFlow, fields: JacobiFields, segments: Sequence[Segment]) -> np.ndarray:
+    """Per grid point: is some smooth control, in its standard law, at one of its bounds?"""
+    out = np.zeros(len(fields.t), dtype=bool)
+    smooth = [i for i, kind in enumerate(flow.law_kinds) if kind == "smooth"]
+    if not smooth or not len(fields.t):
+        return out
+    for k in np.unique(fields.segment):
+        rows = np.flatnonzero(fields.segment == k)
+        mode = segments[int(k)].arc.mode
+        mode = [MODE_STANDARD] * flow.m if mode is None else list(mode)
+        u = flow.grid(fields.y[rows], fields.sigma[rows], mode)["u"]
+        for i in smooth:
+            if mode[i] == MODE_STANDARD:
+                out[rows] |= (u[:, i] >= flow.hi[i]) | (u[:, i] <= flow.lo[i])
+    return out
+
+
+def _stretches(t: np.ndarray, mask: np.ndarray) -> list[list[float]]:
+    """The [t0, t1] stretches of the grid where ``mask`` holds."""
+    out, start = [], None
+    for i, m in enumerate(mask):
+        if m and start is None:
+            start = i
+        if start is not None and (not m or i == len(mask) - 1):
+            end = i if m else i - 1
+            out.append([float(t[start]), float(t[end])])
+            start = None
+    return out
+
+
 def legendre_condition(flow: HamiltonianFlow, fields: JacobiFields, segments: Sequence[Segment]) -> dict:
     """The strengthened Legendre condition, per control: smooth controls d2H/du2 (its largest
     eigenvalue, < 0 required; y-free by the derivation, compiled as ``smooth_hessian``), with
@@ -322,9 +357,16 @@ def conjugate_points(flow: HamiltonianFlow, segments: Sequence[Segment], nu: Seq
         mode = segments[int(fields.segment[k])].arc.mode
         vals[k], smin[k] = mat(fields.y[k], fields.fields[k], fields.sigma[k], mode)
     late = fields.t >= float(seg0.t0) + 0.1 * (tf - float(seg0.t0))
-    degenerate = bool(late.any() and np.max(np.abs(vals[late])) < NOISE)
-    roots = (_locate(flow, fields, segments, mat, vals, smin, float(seg0.t0), tol)
+    sat = _saturated(flow, fields, segments)
+    arcs = _stretches(fields.t, sat)
+    # an initial saturated arc: the fields' state part stays 0 on it (det M = 0): restart at its end
+    t_lo = arcs[0][1] if arcs and arcs[0][0] <= float(fields.t[0]) else float(seg0.t0)
+    tested = late & ~sat & (fields.t > t_lo)
+    degenerate = bool(tested.any() and np.max(np.abs(vals[tested])) < NOISE) or not tested.any() and bool(arcs)
+    roots = (_locate(flow, fields, segments, mat, vals, smin, t_lo, tol)
              if fields.converged and not degenerate else [])
+    ignored = [r for r in roots if any(a <= r <= b for a, b in arcs)]
+    roots = [r for r in roots if r not in ignored]
     leg = legendre_condition(flow, fields, segments)
     pieces = piece_tests(flow, segments, points=points, tol=tol)
     kinds = _kinds(flow, segments)
@@ -332,13 +374,19 @@ def conjugate_points(flow: HamiltonianFlow, segments: Sequence[Segment], nu: Seq
     if not fields.converged:
         verdict, why = "undecided", f"the Jacobi fields could not be integrated: {fields.reason}"
     elif degenerate:
-        verdict, why = "undecided", "the test matrix is singular on the whole horizon (a degenerate second variation)"
+        verdict, why = "undecided", ("the test matrix is singular on the whole horizon (a degenerate second variation)"
+                                     if not arcs else "the test matrix is singular wherever the controls are not "
+                                     "saturated (a degenerate second variation)")
     elif kinds - {"smooth", "regularized"}:
         verdict = "undecided"
         why = (f"the extremal has {' and '.join(sorted(kinds - {'smooth', 'regularized'}))} arcs: the Jacobi-field "
                "test is a diagnostic there" + (f" (first zero of det M at t = {roots[0]:.10g})" if roots else ""))
     elif leg.get("d2H_du2_max_eigenvalue", -1.0) >= 0:
         verdict, why = "undecided", "the strengthened Legendre condition fails (d2H/du2 not negative definite)"
+    elif arcs and not _strictly_complementary(leg):
+        verdict = "undecided"
+        why = ("a saturated control has dH/du = 0 at its bound (strict complementarity fails): the test on "
+               "saturated arcs does not apply")
     elif interior:
         verdict = "not a local minimum"
         why = f"conjugate time t_c = {interior[0]:.10g} in (0, t_f = {tf:.10g})"
@@ -348,17 +396,36 @@ def conjugate_points(flow: HamiltonianFlow, segments: Sequence[Segment], nu: Seq
     else:
         verdict = "local minimum"
         why = f"no conjugate time in (0, {tf:.10g}] and the strengthened Legendre condition holds"
+        if arcs:
+            why += (f" (saturated arcs {', '.join(f'[{a:.6g}, {b:.6g}]' for a, b in arcs)} with strict "
+                    f"complementarity; the test restarted at t = {t_lo:.6g}"
+                    + (f", {len(ignored)} zero(s) of det M on them disregarded" if ignored else "") + ")")
     step = max(1, len(vals) // 100)
     return ConjugateReport(converged=bool(fields.converged), reason=f"{verdict}: {why}", verdict=verdict,
                            conjugate_times=roots, degenerate=degenerate, test=test, tf=tf, legendre=leg,
                            grid=int(len(fields.t)),
-                           min_singular_value=float(np.min(smin[late])) if late.any() else math.nan,
+                           min_singular_value=float(np.min(smin[tested])) if tested.any() else math.nan,
                            singular_value_tf=float(smin[-1]) if smin.size else math.nan,
                            determinant=[float(v) for v in vals[::step]],
                            times=[float(v) for v in fields.t[::step]], pieces=pieces,
+                           saturated_arcs=arcs, on_saturated_arcs=ignored,
                            limits="sufficient for smooth (and regularized) controls with the strengthened Legendre "
                                   "condition and strict complementarity on saturated arcs; singular and bang arcs: "
                                   "diagnostic only")
+
+
+#: strict complementarity on a saturated arc: |dH/du| at the bound at least this (relative to 1)
+COMPLEMENTARITY_TOL = 1e-8
+
+
+def _strictly_complementary(leg: dict) -> bool:
+    """|dH/du| > 0 at every saturated sample of every smooth control (the smallest one reported)."""
+    for entry in leg.get("controls", {}).values():
+        smooth = entry.get("smooth") or {}
+        m = smooth.get("min_abs_dH_du_saturated")
+        if m is not None and not m > COMPLEMENTARITY_TOL:
+            return False
+    return True
 
 
 def _kinds(flow: HamiltonianFlow, segments: Sequence[Segment]) -> set[str]:

@@ -200,7 +200,13 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
     - ``slopes``: phi_j'(t_k) = grad(phi_j) . F at each switch of u_j, and
       D^k(H) = phi_j'(t_k) (u_j^+ - u_j^-), which must be > 0.
 
-    ``holds`` is all of that with the thresholds tol (ratio and D^k(H) > tol).
+    - ``endpoints``: phi_j and phi_j' at t = 0 and t_f: phi_j must not vanish there either (the
+      property is on the closed interval [0, t_f]); where phi_j = phi_j' = 0 at an end point
+      (relative to max |phi_j|), the end point lies on the order-2 singular surface of u_j, where
+      the optimal control may chatter (Fuller's phenomenon): ``chattering`` says so.
+
+    ``holds`` is all of that with the thresholds tol (ratio, D^k(H) and |phi_j| at the end points
+    relative to max |phi_j| > tol).
 
     ``nodes``: (t_j, y(t_j)) of a multiple shooting solution; the integration restarts from
     y(t_j) at t_j.  Integrated from lambda(0) alone, an error e in lambda(0) reaches phi as
@@ -220,6 +226,8 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
             sw_times[i].append(float(tk[k + 1]))
     wrong = np.zeros(m, dtype=int)
     ratio = np.full(m, np.inf)
+    scale = np.zeros(m)
+    ends = [_end_values(flow, y, signs[0])]
     slopes: list[dict] = []
     worst_dh = np.inf
     for k in range(len(signs)):
@@ -239,6 +247,7 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
             y = r.y
         Y = np.vstack(y_eval)
         phi = flow.grid(Y, np.tile(sig, (len(Y), 1)))["phi"]
+        scale = np.maximum(scale, np.max(np.abs(phi), axis=0))
         for i in range(m):
             v = signs[k][i] * phi[:, i]
             wrong[i] += int(np.count_nonzero(v <= 0))
@@ -257,9 +266,32 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
                 worst_dh = min(worst_dh, dh)
                 slopes.append({"t": float(b), "control": names[i], "phi": float(pt["phi"][i]), "slope": slope,
                                "D_H": dh})
+    ends.append(_end_values(flow, y, signs[-1]))
+    endpoints, chattering, end_ok = {}, [], True
+    for i in range(m):
+        s = max(1.0, float(scale[i]))
+        entry = {}
+        for label, (phi_e, dphi_e) in zip(("t0", "tf"), (ends[0][i], ends[1][i])):
+            entry[label] = {"phi": phi_e, "dphi": dphi_e}
+            if not abs(phi_e) > tol * s:
+                end_ok = False
+                if not abs(dphi_e) > tol * s:
+                    chattering.append(f"{names[i]} at {'t = 0' if label == 't0' else 't_f'}: phi = {phi_e:.3g}, "
+                                      f"phi' = {dphi_e:.3g} (an order-2 singular surface: the optimal control may "
+                                      "chatter there)")
+        endpoints[names[i]] = entry
     per_control = {names[i]: {"wrong_sign_samples": int(wrong[i]), "min_interior_ratio": float(ratio[i]),
                               "switches": len(sw_times[i])} for i in range(m)}
-    holds = bool(np.all(wrong == 0) and np.all(ratio > tol) and (not slopes or worst_dh > tol))
-    return {"holds": holds, "controls": per_control, "switches": slopes,
-            "min_D_H": float(worst_dh) if slopes else None, "samples_per_arc": samples_per_arc, "threshold": tol}
+    holds = bool(np.all(wrong == 0) and np.all(ratio > tol) and (not slopes or worst_dh > tol) and end_ok)
+    return {"holds": holds, "controls": per_control, "switches": slopes, "endpoints": endpoints,
+            "chattering": chattering, "min_D_H": float(worst_dh) if slopes else None,
+            "samples_per_arc": samples_per_arc, "threshold": tol}
+
+
+def _end_values(flow: HamiltonianFlow, y: np.ndarray, signs: np.ndarray) -> list[tuple[float, float]]:
+    """(phi_j, phi_j') at the point y of an arc with control signs ``signs``, per control."""
+    sig = _sigma(flow, signs)
+    pt = flow.point(y, sigma=sig)
+    grad = flow.event_gradient(y)
+    return [(float(pt["phi"][i]), float(grad[flow.control_events(i)[0]] @ pt["f"])) for i in range(flow.m)]
 

@@ -330,6 +330,7 @@ def verify_extremal(flow: HamiltonianFlow, ext: Extremal, *, sensitivity: Sequen
            else "projected Hessian 0x0: vacuous")
     summary = (f"verify: t_f = {sol.tf:.10f}{cost}; SSC {'hold' if ssc.positive_definite else 'FAIL'} ({eig}); "
                f"strict bang-bang {'holds' if sbb['holds'] else 'FAILS'}"
+               + (f" ({'; '.join(sbb['chattering'])})" if sbb["chattering"] else "")
                + (f"; {len(sim)} simultaneous switch(es)" if sim else "")
                + ("" if sol.converged else "; arc problem NOT converged"))
     return VerifyReport(

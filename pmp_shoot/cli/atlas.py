@@ -44,6 +44,7 @@ from ..atlas import (
 )
 from ..atlas.grid import MAX_CELLS
 from ..errors import InputError, PmpError
+from ..flow import HamiltonianFlow
 from ..io import read_json_object, shipped, shipped_guess
 from ..problem import Problem
 from ..problem.constraints import require_no_path_constraints
@@ -297,6 +298,7 @@ def run(args: argparse.Namespace) -> int:
     problem, atlas = _atlas(args)
     marks, points = _marks(args, problem)
     records = atlas.prepare()              # the directory and the fingerprint, before any worker starts
+    HamiltonianFlow(problem).warm_up()     # compiled here once: the workers load it from the cache
     executor = _executor(args)
     progress = Progress(not args.quiet)
     if not args.quiet:

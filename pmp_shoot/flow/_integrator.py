@@ -68,9 +68,11 @@ def aug_rhs(kd, z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
 
 @_njit(cache=True, inline="always")
 def _controlled_field(kd, y, p, sigma, mode, lo, hi, u, out):
-    """The maximizing controls u at y, then F(y, u) into the pointer out."""
-    _k.c_controlled_field(kd[_S_CONTROLLED_FIELD], (_k.ptr(y), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo),
-                                                   _k.ptr(hi), _k.ptr(u), out))
+    """The maximizing controls u at y, then F(y, u) into the pointer out: ``aug_field`` without
+    variations (one kernel compiled per problem, not two; J, Bu, du are not read)."""
+    up = _k.ptr(u)
+    _k.c_aug_field(kd[_S_AUG_FIELD], (_k.ptr(y), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo), _k.ptr(hi), 0,
+                                     up, up, up, up, out))
 
 
 @_njit(cache=True, inline="always")
@@ -86,26 +88,6 @@ def _events_grad(kd, y, p, out):
 @_njit(cache=True, inline="always")
 def _control_bounds(kd, p, lo, hi):
     _k.c_control_bounds(kd[_S_CONTROL_BOUNDS], (_k.ptr(p), _k.ptr(lo), _k.ptr(hi)))
-
-
-@_njit(cache=True, inline="always")
-def _hamiltonian(kd, y, u, p):
-    return _k.c_hamiltonian(kd[_S_HAMILTONIAN], (_k.ptr(y), _k.ptr(u), _k.ptr(p)))
-
-
-@_njit(cache=True, inline="always")
-def _lagrangian(kd, y, u, p):
-    return _k.c_lagrangian(kd[_S_LAGRANGIAN], (_k.ptr(y), _k.ptr(u), _k.ptr(p)))
-
-
-@_njit(cache=True, inline="always")
-def _penalty(kd, i, u, p):
-    return _k.c_penalty(kd[_S_PENALTY], (i, _k.ptr(u), _k.ptr(p)))
-
-
-@_njit(cache=True, inline="always")
-def _switching(kd, y, u, p, out):
-    _k.c_switching(kd[_S_SWITCHING], (_k.ptr(y), _k.ptr(u), _k.ptr(p), _k.ptr(out)))
 
 
 @_njit(cache=True, inline="always")       # in the callers' IR: the step's hot loop pays no call
@@ -506,30 +488,17 @@ def flow(kd, z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_ev
 
 
 @_njit(cache=True)
-def _penalties(kd, u, p, mode):
-    """eps times the sum of psi(u_i) over the regularized controls (eps = p[NP - 1])."""
-    NU = kd[_NU]
-    NP = kd[_NP]
-    acc = 0.0
-    for i in range(NU):
-        if mode[i] == 2:
-            acc += p[NP - 1] * _penalty(kd, i, u, p)
-    return acc
-
-
-@_njit(cache=True)
 def eval_point(kd, y, p, sigma, mode, u, f, ev, sw):
     """At y: the controls u, the field f, the events ev, the switching functions sw; returns
     (H, L), both with the regularization penalty (H - eps psi, L + eps psi) where it applies."""
     NU = kd[_NU]
     lo = _np.empty(NU)
     hi = _np.empty(NU)
+    hl = _np.empty(2)
     _control_bounds(kd, p, lo, hi)
-    _controlled_field(kd, y, p, sigma, mode, lo, hi, u, _k.ptr(f))
-    _events(kd, y, p, ev)
-    _switching(kd, y, u, p, sw)
-    pen = _penalties(kd, u, p, mode)
-    return _hamiltonian(kd, y, u, p) - pen, _lagrangian(kd, y, u, p) + pen
+    _k.c_point(kd[_S_POINT], (_k.ptr(y), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo), _k.ptr(hi), _k.ptr(u),
+                              _k.ptr(f), _k.ptr(ev), _k.ptr(sw), _k.ptr(hl)))
+    return hl[0], hl[1]
 
 
 @_njit(cache=True)

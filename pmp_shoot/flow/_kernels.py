@@ -17,9 +17,9 @@ kernel); an int64 array is typed by its dtype and passed for free.
 The descriptor of the flow (`flow_descriptor`):
 
     kd[0:5]   NY, NU, NE, NP, NDEP (the number of y entries the events read)
-    kd[5:14]  addresses of the kernels in `FLOW_KERNELS` order
-    kd[14:14 + NE]              EVENT_CONTROL (the control of each event)
-    kd[14 + NE:14 + NE + NDEP]  EVENT_DEPS (the y entries the events read)
+    kd[5:10]  addresses of the kernels in `FLOW_KERNELS` order
+    kd[10:10 + NE]              EVENT_CONTROL (the control of each event)
+    kd[10 + NE:10 + NE + NDEP]  EVENT_DEPS (the y entries the events read)
 
 and of the arc sweep (`arc_descriptor`): NA, NPA, then the addresses of `ARC_KERNELS`.
 """
@@ -41,15 +41,11 @@ PI = types.CPointer(types.int64)
 #: the flow's kernels and their signatures: every array crosses the call as a data pointer (the
 #: generated ``<name>_ptr`` wrappers view them as arrays again, `pmp_shoot.problem.codegen`)
 FLOW_KERNELS: dict[str, types.FunctionType] = {
-    "controlled_field": types.FunctionType(types.none(P, P, PI, PI, P, P, P, P)),
     "aug_field": types.FunctionType(types.none(P, P, PI, PI, P, P, types.int64, P, P, P, P, P)),
     "events": types.FunctionType(types.none(P, P, P)),
     "events_grad": types.FunctionType(types.none(P, P, P)),
     "control_bounds": types.FunctionType(types.none(P, P, P)),
-    "hamiltonian": types.FunctionType(types.float64(P, P, P)),
-    "lagrangian": types.FunctionType(types.float64(P, P, P)),
-    "penalty": types.FunctionType(types.float64(types.int64, P, P)),
-    "switching": types.FunctionType(types.none(P, P, P, P)),
+    "point": types.FunctionType(types.none(P, P, PI, PI, P, P, P, P, P, P, P)),
 }
 #: the arc sweep's kernels (bang-bang problems)
 ARC_KERNELS: dict[str, types.FunctionType] = {
@@ -58,7 +54,7 @@ ARC_KERNELS: dict[str, types.FunctionType] = {
     "arc_field_zz": types.FunctionType(types.none(P, P, P, P)),
 }
 #: the kernels whose special instance (singular and regularized modes) has the suffix _special
-BRANCH_KERNELS = ("controlled_field", "aug_field")
+BRANCH_KERNELS = ("aug_field", "point")
 
 SLOT_NY, SLOT_NU, SLOT_NE, SLOT_NP, SLOT_NDEP = 0, 1, 2, 3, 4
 _FIRST = 5
@@ -93,15 +89,11 @@ def _caller(fty: types.FunctionType):
     return call
 
 
-c_controlled_field = _caller(FLOW_KERNELS["controlled_field"])
 c_aug_field = _caller(FLOW_KERNELS["aug_field"])
 c_events = _caller(FLOW_KERNELS["events"])
 c_events_grad = _caller(FLOW_KERNELS["events_grad"])
 c_control_bounds = _caller(FLOW_KERNELS["control_bounds"])
-c_hamiltonian = _caller(FLOW_KERNELS["hamiltonian"])
-c_lagrangian = _caller(FLOW_KERNELS["lagrangian"])
-c_penalty = _caller(FLOW_KERNELS["penalty"])
-c_switching = _caller(FLOW_KERNELS["switching"])
+c_point = _caller(FLOW_KERNELS["point"])
 c_arc_field = _caller(ARC_KERNELS["arc_field"])
 c_arc_field_z = _caller(ARC_KERNELS["arc_field_z"])
 c_arc_field_zz = _caller(ARC_KERNELS["arc_field_zz"])
@@ -139,13 +131,14 @@ def _address_of(dispatcher, fty: types.FunctionType) -> int:
     return int(cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name))
 
 
-def flow_descriptor(module: ModuleType, special: bool = False) -> np.ndarray:
+def flow_descriptor(module: ModuleType, special: ModuleType | None = None) -> np.ndarray:
     """The flow's descriptor of a problem's kernel module (see the module docstring); with
-    ``special`` the branch kernels of the singular and regularized modes.  Built once per module
-    (kept on it) and shared by every flow of the problem."""
+    ``special`` (a module of singular-arc and regularized kernels) the branch kernels of those
+    modes from it.  Built once per module (kept on it) and shared by every flow of the problem."""
     cached = module.__dict__.setdefault("_pmp_descriptors", {})
-    if special in cached:
-        return cached[special]
+    tag = None if special is None else special.__name__
+    if tag in cached:
+        return cached[tag]
     ne = int(module.NE)
     deps = np.asarray(module.EVENT_DEPS, dtype=np.int64)
     ndep = len(deps) if ne else 0
@@ -153,11 +146,13 @@ def flow_descriptor(module: ModuleType, special: bool = False) -> np.ndarray:
     kd[SLOT_NY], kd[SLOT_NU], kd[SLOT_NE], kd[SLOT_NP], kd[SLOT_NDEP] = (
         int(module.NY), int(module.NU), ne, int(module.NP), ndep)
     for name, fty in FLOW_KERNELS.items():
-        attr = name + "_ptr" + ("_special" if special and name in BRANCH_KERNELS else "")
-        kd[SLOT[name]] = _address_of(getattr(module, attr), fty)
+        if special is not None and name in BRANCH_KERNELS:
+            kd[SLOT[name]] = _address_of(getattr(special, name + "_ptr_special"), fty)
+        else:
+            kd[SLOT[name]] = _address_of(getattr(module, name + "_ptr"), fty)
     kd[SLOT_TABLES:SLOT_TABLES + ne] = np.asarray(module.EVENT_CONTROL, dtype=np.int64)[:ne]
     kd[SLOT_TABLES + ne:] = deps[:ndep]
-    cached[special] = kd
+    cached[tag] = kd
     return kd
 
 

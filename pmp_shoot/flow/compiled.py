@@ -37,6 +37,7 @@ import shutil
 import sys
 import tempfile
 import threading
+from collections.abc import Collection
 from pathlib import Path
 from types import ModuleType
 
@@ -174,10 +175,11 @@ def _checksummed(text: str) -> str:
     return text + f"\n# sha256 {hashlib.sha256(text.encode()).hexdigest()}\n"
 
 
-def module_source(problem: Problem, key: str) -> str:
-    """The problem's kernel module: header, generated kernels, and a content checksum."""
+def module_source(problem: Problem, key: str, special: Collection[int] = ()) -> str:
+    """The problem's kernel module (with ``special``, the one that also holds the singular-arc and
+    regularized kernels of those controls): header, generated kernels, and a content checksum."""
     return _checksummed(_HEADER.format(name=problem.name, key=key, imports=codegen.HEADER_IMPORTS)
-                        + codegen.kernel_source(derive(problem)))
+                        + codegen.kernel_source(derive(problem), special=special))
 
 
 def core_source(key: str) -> str:
@@ -257,10 +259,11 @@ def _load(modname: str, source, where=cache_dir, notice: str = "") -> ModuleType
             for p in _numba_files(directory, modname):
                 p.unlink(missing_ok=True)
         if not path.exists() or not _intact(path):
+            text = source()                 # a statement's errors are raised here, before any notice
             if notice and announce is not None:
                 announce(notice)
             try:
-                _write_module(path, source())
+                _write_module(path, text)
             except OSError as exc:
                 raise PmpError(f"cannot write the compiled module to {directory}: {exc}") from None
         _check_numba_cache(directory, modname)
@@ -276,12 +279,22 @@ def _load(modname: str, source, where=cache_dir, notice: str = "") -> ModuleType
         return module
 
 
-def compiled_module(problem: Problem) -> ModuleType:
-    """The kernel module of ``problem`` (generated once per machine, loaded once per process)."""
+def compiled_module(problem: Problem, special: Collection[int] = ()) -> ModuleType:
+    """The kernel module of ``problem`` (generated once per machine, loaded once per process); with
+    ``special`` (control indices) the module that also holds the singular-arc and regularized
+    kernels of those controls (generated when such a mode is first used: the singular-arc
+    analysis and its formulas are most of a large problem's derivation and compile)."""
     key = cache_key(problem)
+    if special:
+        which = tuple(sorted(int(i) for i in special))
+        names = ", ".join(problem.control_names[i] for i in which)
+        return _load(f"pmp_shoot_gen_{key}_s{'_'.join(map(str, which))}",
+                     lambda: module_source(problem, key, which),
+                     notice=f"compiling the singular-arc and regularized kernels of {names} in "
+                            f"{problem.name} (once per problem structure; seconds, a minute for large formulas)")
     return _load(f"pmp_shoot_gen_{key}", lambda: module_source(problem, key),
-                 notice=f"deriving and compiling the kernels of {problem.name} (once per problem structure; "
-                        "seconds, a minute for large singular-arc formulas)")
+                 notice=f"compiling the kernels of {problem.name} (once per problem structure; "
+                        "seconds)")
 
 
 def compiled_core() -> ModuleType:

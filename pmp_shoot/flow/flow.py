@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from types import ModuleType
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -144,7 +145,7 @@ class HamiltonianFlow:
         self.kernels = k = compiled_module(problem)
         self._core = compiled_core()
         self._kd = flow_descriptor(k)
-        self._kd_special: np.ndarray | None = None
+        self._kd_special: dict[frozenset, np.ndarray] = {}
         self._ka: np.ndarray | None = None
         self.rtol, self.atol, self.hmax = float(rtol), float(atol), float(hmax)
         self.max_events, self.sim_tol, self.nsamp = int(max_events), float(sim_tol), int(nsamp)
@@ -287,7 +288,9 @@ class HamiltonianFlow:
         """Compile (or load from numba's cache) the standard kernels now; the seconds it took.
 
         numba compiles a function at its first call; calling each kernel once on trivial data
-        separates that time from the first solve's."""
+        separates that time from the first solve's, and lets the processes started after this one
+        (an atlas's workers) load the compiled code from the cache instead of compiling it in
+        parallel."""
         start = time.perf_counter()
         y = np.concatenate([np.where(np.isfinite(self.x0), self.x0, 0.0), np.ones(self.n)])
         phi = np.zeros((self.ny, 1))
@@ -335,7 +338,7 @@ class HamiltonianFlow:
         if md.shape != (self.m,) or md.min() < 0 or md.max() > max(MODES.values()):
             raise InputError(f"modes must be {self.m} of {tuple(MODES)}, got {list(mode)}")
         for i in np.flatnonzero(md == MODE_SINGULAR):
-            if int(self.kernels.SINGULAR_ORDER[i]) == 0:
+            if self.singular_order(int(i)) == 0:
                 raise InputError(f"control {self.problem.control_names[i]} has no singular law")
         for i in np.flatnonzero(md == MODE_REGULARIZED):
             if self.law_kinds[i] != "bang":
@@ -357,9 +360,16 @@ class HamiltonianFlow:
         on first use) the special ones that also know the singular and regularized modes."""
         if self._standard_modes(md):
             return self._kd
-        if self._kd_special is None:
-            self._kd_special = flow_descriptor(self.kernels, special=True)
-        return self._kd_special
+        which = frozenset(int(i) for i in np.flatnonzero(md != MODE_STANDARD))
+        kd = self._kd_special.get(which)
+        if kd is None:
+            kd = self._kd_special[which] = flow_descriptor(self.kernels, self.special_kernels(which))
+        return kd
+
+    def special_kernels(self, controls: Collection[int]) -> ModuleType:
+        """The kernel module with the singular-arc and regularized kernels of ``controls``
+        (generated on first use, once per problem structure and set of controls)."""
+        return compiled_module(self.problem, special=controls)
 
     def arc_sweep(self, *args: Any) -> tuple:
         """The compiled arc sweep (`pmp_shoot.flow._arc_sweep.arc_sweep`) of a bang-bang problem,
@@ -529,7 +539,9 @@ class HamiltonianFlow:
     # -- singular-arc kernels --------------------------------------------------------------------------
     def singular_order(self, control: int) -> int:
         """The order of control ``control``'s singular arc (0: none derived)."""
-        return int(self.kernels.SINGULAR_ORDER[control])
+        if self.law_kinds[control] != "bang":
+            return 0
+        return int(self.special_kernels((control,)).SINGULAR_ORDER[control])
 
     def singular(self, control: int, what: str, y: np.ndarray, u: np.ndarray) -> Any:
         """A singular-arc kernel at (y, u): ``what`` in control, control_grad, junction,
@@ -537,7 +549,7 @@ class HamiltonianFlow:
         q = self.singular_order(control)
         if q == 0:
             raise InputError(f"control {self.problem.control_names[control]} has no singular law")
-        fn = getattr(self.kernels, f"singular_{what}_{control}")
+        fn = getattr(self.special_kernels((control,)), f"singular_{what}_{control}")
         y = self.state_costate(y)
         u = np.ascontiguousarray(u, dtype=float)
         shapes = {"control_grad": (self.ny,), "junction": (2 * q,), "junction_grad": (2 * q, self.ny), "ab": (2,)}

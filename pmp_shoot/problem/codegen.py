@@ -25,6 +25,7 @@ same module, which `pmp_shoot.flow.compiled` writes to disk and numba caches.
 from __future__ import annotations
 
 import re
+from collections.abc import Collection
 from typing import Any
 
 import sympy as sp
@@ -101,11 +102,12 @@ def _dispatch(name: str, args: str, cases: dict[int, str], default: str, doc: st
     return text + f"    return {default}\n\n\n"
 
 
-def singular_arcs(d: Derivation) -> dict[int, SingularArc]:
-    """The singular arcs of the bang controls that have one of order <= 4 (others omitted)."""
+def singular_arcs(d: Derivation, only: Collection[int] | None = None) -> dict[int, SingularArc]:
+    """The singular arcs of the bang controls (of those in ``only``) that have one of order <= 4
+    (others omitted)."""
     out = {}
     for law in d.laws:
-        if law.kind != "bang":
+        if law.kind != "bang" or (only is not None and law.index not in only):
             continue
         try:
             arc = analyze(d, law.index)
@@ -117,8 +119,15 @@ def singular_arcs(d: Derivation) -> dict[int, SingularArc]:
     return out
 
 
-def kernel_source(d: Derivation) -> str:
-    """Python source of the problem's numba kernels (see the module docstring)."""
+def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
+    """Python source of the problem's numba kernels (see the module docstring).
+
+    Without ``special``, the kernels of the standard control laws only: no singular-arc analysis
+    (the derivatives of the switching functions up to order 8 and the formulas they give are
+    most of a large problem's derivation); with ``special`` (control indices) also the singular
+    controls of those controls, their junction functions and GLC, and the branch kernels in
+    which those controls may be singular or regularized (the others keep their standard law)."""
+    special = tuple(sorted(int(i) for i in special))
     pr = d.problem
     mp = numeric_symbols(d)
     n, m = pr.n, pr.m
@@ -136,7 +145,7 @@ def kernel_source(d: Derivation) -> str:
     for k, e in enumerate(d.events):
         slot = 1 if e.kind == "upper" else 0
         cevents[e.control][slot] = k
-    arcs = singular_arcs(d)
+    arcs = singular_arcs(d, special) if special else {}
     orders = [arcs[i].order if i in arcs else 0 for i in range(m)]
     nnu = len(d.nu)
     parts = [
@@ -145,7 +154,7 @@ def kernel_source(d: Derivation) -> str:
         f"EVENT_KIND = np.array({[kind_code[e.kind] for e in d.events] or [0]}, dtype=np.int64)\n"
         f"CONTROL_KIND = np.array({[0 if law.kind == 'bang' else 1 for law in d.laws]}, dtype=np.int64)\n"
         f"CONTROL_EVENTS = np.array({cevents}, dtype=np.int64)\n"
-        f"SINGULAR_ORDER = np.array({orders}, dtype=np.int64)\n"
+        + (f"SINGULAR_ORDER = np.array({orders}, dtype=np.int64)\n" if special else "") +
         f"EVENT_DEPS = np.array({deps or [0]}, dtype=np.int64)  # y entries the events read\n"
         f"LAW_KINDS = {tuple(law.kind for law in d.laws)!r}\n"
         f"EVENT_KINDS = {tuple(e.kind for e in d.events)!r}\n"
@@ -197,8 +206,9 @@ def kernel_source(d: Derivation) -> str:
     leg = [law.legendre_hessian for law in d.laws if law.legendre_hessian is not None]
     parts.append(function("legendre_hessian", "y, p, out", [(f"out[{r}]", e) for r, e in enumerate(leg)], mp,
                           "d2H/du_j2 of the smooth controls whose concavity depends on y (< 0 required)."))
-    parts += _control_laws(d, mp, arcs)
-    parts += _singular(d, mp, arcs)
+    parts += _control_laws(d, mp, arcs, special)
+    if special:
+        parts += _singular(d, mp, arcs)
     parts += _terminal(d, mp)
     if all(law.kind == "bang" for law in d.laws):
         parts.append(arc_kernel_source(d))
@@ -210,7 +220,8 @@ def kernel_source(d: Derivation) -> str:
 _INLINED = ("field", "set_controls", "set_controls_special", "controlled_field", "controlled_field_special",
             "aug_field", "aug_field_special", "field_jac_apply", "controls_vary", "controls_vary_special", "events",
             "events_grad", "control_bounds", "hamiltonian", "lagrangian", "switching", "penalty", "arc_field",
-            "arc_field_z", "arc_field_zz")
+            "arc_field_z", "arc_field_zz", "field_jac", "field_du", "control_jacobian", r"control_\d+_\d+",
+            r"control_grad_\d+_\d+")
 
 
 def _inlined(source: str) -> str:
@@ -276,7 +287,7 @@ def _value_code(i: int, b: int, value: Any, scalars: bool) -> str:
     return f"control_{i}_{b}(y, p)"
 
 
-def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list[str]:
+def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special: tuple[int, ...]) -> list[str]:
     """The laws' branch values with their gradients, set_controls, control_jacobian, the
     regularized laws and the maximum-condition residuals."""
     y = d.y
@@ -310,8 +321,10 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list
                "    \"\"\"`maximum_violation` at every row of Y, U.\"\"\"\n"
                "    for r in range(Y.shape[0]):\n        maximum_violation(Y[r], U[r], p, OUT[r])\n\n\n")
     out += _branch_functions(d, plan, reg, arcs, special=False)
-    out += _branch_functions(d, plan, reg, arcs, special=True)
-    out += [_FIELD_CALLS.format(sfx=""), _FIELD_CALLS.format(sfx="_special"), _POINTER_WRAPPERS]
+    out += [_FIELD_CALLS.format(sfx=""), _POINTER_WRAPPERS, _POINT.format(sfx="")]
+    if special:
+        out += _branch_functions(d, plan, {i: r for i, r in reg.items() if i in special}, arcs, special=True)
+        out += [_FIELD_CALLS.format(sfx="_special"), _SPECIAL_POINTER_WRAPPER, _POINT.format(sfx="_special")]
     return out
 
 
@@ -350,33 +363,44 @@ def aug_field{sfx}(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
 
 '''
 
-#: the kernels the compiled integrator calls (`pmp_shoot.flow._kernels`), taking data pointers and
-#: viewing them as arrays of the problem's sizes (views without reference counts)
-_POINTER_WRAPPERS = '''@njit(cache=True)
-def controlled_field_ptr(y, p, sigma, mode, lo, hi, u, out):
-    controlled_field(carray(y, NY), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
-                     carray(hi, NU), carray(u, NU), carray(out, NY))
-
-
-@njit(cache=True)
-def controlled_field_ptr_special(y, p, sigma, mode, lo, hi, u, out):
-    controlled_field_special(carray(y, NY), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
-                             carray(hi, NU), carray(u, NU), carray(out, NY))
-
-
-@njit(cache=True)
-def aug_field_ptr(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    nz = NY * (1 + ncol)
-    aug_field(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU), carray(hi, NU),
-              ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY), carray(out, nz))
-
-
-@njit(cache=True)
+_SPECIAL_POINTER_WRAPPER = '''@njit(cache=True)
 def aug_field_ptr_special(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
     nz = NY * (1 + ncol)
     aug_field_special(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
                       carray(hi, NU), ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY),
                       carray(out, nz))
+
+
+'''
+
+#: everything the integrator's ``eval_point`` needs, in one kernel
+_POINT = '''@njit(cache=True)
+def point_ptr{sfx}(y, p, sigma, mode, lo, hi, u, f, ev, sw, hl):
+    """At y: the controls u, the field f, the events ev, the switching functions sw, and (H, L)
+    into hl, both with the regularization penalty where a control is regularized (H - eps psi,
+    L + eps psi; eps = p[NP - 1])."""
+    aug_field_ptr{sfx}(y, p, sigma, mode, lo, hi, np.int64(0), u, u, u, u, f)     # compiled once, called
+    ya, pa, ua, md = carray(y, NY), carray(p, NP), carray(u, NU), carray(mode, NU)
+    events(ya, pa, carray(ev, NE))
+    switching(ya, ua, pa, carray(sw, NU))
+    pen = 0.0
+    for i in range(NU):
+        if md[i] == 2:
+            pen += pa[NP - 1] * penalty(i, ua, pa)
+    out = carray(hl, 2)
+    out[0] = hamiltonian(ya, ua, pa) - pen
+    out[1] = lagrangian(ya, ua, pa) + pen
+
+
+'''
+
+#: the kernels the compiled integrator calls (`pmp_shoot.flow._kernels`), taking data pointers and
+#: viewing them as arrays of the problem's sizes (views without reference counts)
+_POINTER_WRAPPERS = '''@njit(cache=True)
+def aug_field_ptr(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    nz = NY * (1 + ncol)
+    aug_field(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU), carray(hi, NU),
+              ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY), carray(out, nz))
 
 
 @njit(cache=True)
@@ -392,26 +416,6 @@ def events_grad_ptr(y, p, out):
 @njit(cache=True)
 def control_bounds_ptr(p, lo, hi):
     control_bounds(carray(p, NP), carray(lo, NU), carray(hi, NU))
-
-
-@njit(cache=True)
-def hamiltonian_ptr(y, u, p):
-    return hamiltonian(carray(y, NY), carray(u, NU), carray(p, NP))
-
-
-@njit(cache=True)
-def lagrangian_ptr(y, u, p):
-    return lagrangian(carray(y, NY), carray(u, NU), carray(p, NP))
-
-
-@njit(cache=True)
-def penalty_ptr(i, u, p):
-    return penalty(i, carray(u, NU), carray(p, NP))
-
-
-@njit(cache=True)
-def switching_ptr(y, u, p, out):
-    switching(carray(y, NY), carray(u, NU), carray(p, NP), carray(out, NU))
 
 
 '''

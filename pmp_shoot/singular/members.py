@@ -85,7 +85,7 @@ def singular_rows(flow: HamiltonianFlow, control: int, what: str, Y: np.ndarray,
     and conversions per row (a member's 8001 samples: 70 ms of Python)."""
     if flow.singular_order(control) == 0:
         raise InputError(f"control {flow.problem.control_names[control]} has no singular law")
-    fn = getattr(flow.kernels, f"singular_{what}_{control}")
+    fn = getattr(flow.special_kernels((control,)), f"singular_{what}_{control}")
     Y = np.ascontiguousarray(Y, dtype=float)
     U = np.ascontiguousarray(U, dtype=float)
     if Y.ndim != 2 or Y.shape[1] != flow.ny or U.shape[0] != Y.shape[0]:
