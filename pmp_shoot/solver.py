@@ -56,6 +56,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from .analysis.branches import identify
+from .analysis.chattering import chattering_reason, end_point_chattering
 from .analysis.constraints import path_constraint_report, violation_reason
 from .direct.data import Transcription
 from .direct.junctions import constrained_structure
@@ -399,6 +400,7 @@ def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveO
     checked along a converged result (`check_path_constraints`)."""
     out = _route(problem, start, options=options, parameters=parameters, flow=flow, log=log, stream=stream,
                  notify=notify, transcription=transcription)
+    check_chattering(problem, out, flow)
     if not problem.path_constraints:
         return out
     check_path_constraints(problem, out)
@@ -420,6 +422,23 @@ def orchestrate(problem: Problem, start: Guess | None = None, *, options: SolveO
             alt.solution.extra["first_start"] = {"start": out.start, "reason": sol.reason}
             return alt
     return out
+
+
+def check_chattering(problem: Problem, out: Outcome, flow: HamiltonianFlow | None = None) -> None:
+    """A converged bang-bang extremal that reaches a fixed end point on the order-2 singular surface
+    of a control (phi = phi' = 0 there) is a finite approximation of a chattering optimum: it is
+    reported not converged, with the chattering said (`pmp_shoot.analysis.chattering`; the
+    details in ``extra["chattering"]``)."""
+    sol = out.solution
+    if not (out.converged and isinstance(sol, Extremal) and sol.arcs):
+        return
+    fl = flow if flow is not None and dict(flow.values) == dict(sol.parameters) else HamiltonianFlow(
+        problem, sol.parameters)
+    found = end_point_chattering(fl, sol)
+    if found:
+        sol.extra["chattering"] = found
+        sol.converged, sol.reason = False, chattering_reason(found)
+        out.converged, out.reason = False, sol.reason
 
 
 def check_path_constraints(problem: Problem, out: Outcome) -> None:

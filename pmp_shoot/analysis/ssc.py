@@ -203,7 +203,8 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
     - ``endpoints``: phi_j and phi_j' at t = 0 and t_f: phi_j must not vanish there either (the
       property is on the closed interval [0, t_f]); where phi_j = phi_j' = 0 at an end point
       (relative to max |phi_j|), the end point lies on the order-2 singular surface of u_j, where
-      the optimal control may chatter (Fuller's phenomenon): ``chattering`` says so.
+      the optimal control may chatter (Fuller's phenomenon); ``chattering`` lists every end point
+      where phi_j vanishes, and which of the two it is.
 
     ``holds`` is all of that with the thresholds tol (ratio, D^k(H) and |phi_j| at the end points
     relative to max |phi_j| > tol).
@@ -275,10 +276,11 @@ def strict_bang_bang(flow: HamiltonianFlow, costate0: np.ndarray, signs: np.ndar
             entry[label] = {"phi": phi_e, "dphi": dphi_e}
             if not abs(phi_e) > tol * s:
                 end_ok = False
-                if not abs(dphi_e) > tol * s:
-                    chattering.append(f"{names[i]} at {'t = 0' if label == 't0' else 't_f'}: phi = {phi_e:.3g}, "
-                                      f"phi' = {dphi_e:.3g} (an order-2 singular surface: the optimal control may "
-                                      "chatter there)")
+                flat = not abs(dphi_e) > tol * s
+                what = ("an order-2 singular surface: the optimal control may chatter there" if flat
+                        else "a zero of phi without a switch: chattering finite approximations end this way")
+                chattering.append(f"{names[i]} at {'t = 0' if label == 't0' else 't_f'}: phi = {phi_e:.3g}, "
+                                  f"phi' = {dphi_e:.3g} ({what})")
         endpoints[names[i]] = entry
     per_control = {names[i]: {"wrong_sign_samples": int(wrong[i]), "min_interior_ratio": float(ratio[i]),
                               "switches": len(sw_times[i])} for i in range(m)}

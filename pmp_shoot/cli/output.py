@@ -83,7 +83,7 @@ def report(ext, args: argparse.Namespace, flow=None) -> int:
     reason = ext.reason if ext.reason.startswith(("converged", "not converged")) else (
         ("converged: " if ext.converged else "not converged: ") + ext.reason)
     print(reason if ext.converged else reason.replace("not converged", "NOT converged", 1))
-    if not ext.converged and "chattering" in ext.reason:
+    if not ext.converged and "chattering" in ext.reason and not (ext.extra or {}).get("chattering"):
         singular = [n for n, k in zip(ext.problem.control_names, getattr(flow, "law_kinds", ()))
                     if k == "bang"] if ext.problem is not None else []
         print("hint: the switches pile up (chattering): the extremal likely has singular arcs; run "

@@ -228,7 +228,7 @@ def _print_conjugate(r: dict, out: TextIO) -> None:
     if len(c["conjugate_times"]) > 10:
         times += f", ... ({len(c['conjugate_times'])} in all)"
     print(f"conjugate times in (0, t_f]: {times}", file=out)
-    print(f"smallest normalized singular value over [t_f/10, t_f]: {c['min_singular_value']:.3g} "
+    print(f"smallest normalized singular value over [t_f/10, t_f] (off saturated arcs): {c['min_singular_value']:.3g} "
           f"(at t_f: {c['singular_value_tf']:.3g})", file=out)
     leg = c["legendre"]
     if "d2H_du2_max_eigenvalue" in leg:
