@@ -449,3 +449,29 @@ def test_cell_by_cell_derivatives_equal_casadis(case):
     assert np.array_equal(g, g_ref)
     if name == "manifold":
         assert nlp.layout.r == 1 and np.abs(J_ref[-1, :]).sum() > 0
+
+
+def test_starts_stopping_at_t_f_0_are_not_kept():
+    """x' = u, min t_f + 1/2 int (x^2 + u^2), x(0) = 0, x(t_f) = 2, t_f free (written here):
+    x = sqrt(2) sinh t, lambda = sqrt(2) cosh t (H = 0), sinh t_f = sqrt(2), cost t_f + sinh t_f cosh t_f.
+    Some generic starts stop at "Acceptable" with t_f ~ 0 (a degenerate point of the NLP) or fail
+    with t_f < 0; the kept start is the admissible one, and the solve lands on the closed form."""
+    import math
+
+    import sympy as sp
+
+    from pmp_shoot import Problem, free, solve
+
+    x, u = sp.symbols("x u", real=True)
+    problem = Problem(name="bolza_free_tf_test", states=(x,), controls=(u,), dynamics=(u,),
+                      lagrange=1 + (x ** 2 + u ** 2) / 2, final_time=free(guess=1.0), initial=(0.0,), final=(2.0,))
+    tf = math.asinh(math.sqrt(2.0))
+    tr = T.solve(problem, grid=100, grids=[100])
+    starts = [h for h in tr.history if "start" in h]          # every start reported
+    assert len(starts) == T.DEFAULTS["starts"] and tr.feasible and tr.tf > T.TF_MIN
+    assert tr.tf == pytest.approx(tf, rel=1e-2)
+    ext = solve(problem, None)
+    assert ext.converged, ext.reason
+    assert ext.tf == pytest.approx(tf, rel=1e-9)
+    assert ext.cost == pytest.approx(tf + math.sqrt(2.0) * math.sqrt(3.0), rel=1e-9)
+    assert ext.costate0[0] == pytest.approx(math.sqrt(2.0), rel=1e-9)

@@ -88,11 +88,23 @@ def to_dict(tr: Transcription, structure: Mapping | None = None, arrays: bool = 
     return tr.to_dict(structure, arrays=arrays, digits=digits, switching=switching)
 
 
-def _better(a: Transcription, b: Transcription | None) -> bool:
-    """a feasible with a smaller cost than b (a feasible point beats an infeasible one)."""
+def _admissible(tr: Transcription, tf_free: bool) -> bool:
+    """A solution to keep: feasible (Solve_Succeeded or Acceptable), a finite cost and, for a free
+    t_f, t_f >= TF_MIN (an "Acceptable" stop at t_f ~ 0 is a degenerate point of the NLP, not a
+    solution: its equality rows hold only to the acceptable tolerance)."""
+    return tr.feasible and math.isfinite(tr.cost) and (not tf_free or tr.tf >= TF_MIN)
+
+
+def _better(a: Transcription, b: Transcription | None, tf_free: bool = False) -> bool:
+    """a is to be kept rather than b: admissible before not, Solve_Succeeded before Acceptable,
+    then the smaller cost."""
     if b is None:
         return True
-    return (a.feasible, -a.cost) > (b.feasible, -b.cost)
+
+    def rank(tr: Transcription) -> tuple:
+        return _admissible(tr, tf_free), tr.success, -tr.cost if math.isfinite(tr.cost) else -math.inf
+
+    return rank(a) > rank(b)
 
 
 def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: int = DEFAULTS["grid"],
@@ -106,8 +118,10 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
     interpolated solution of the previous one.
 
     The coarsest grid is solved from ``guess`` if given, else from ``starts`` generic guesses
-    (seeds ``seed``, ``seed + 1``, ...; `generic_guess` with ``tf_guess``) and the feasible solution
-    with the smallest cost is kept.  The ``smoothing`` term is left out of the generic starts (they
+    (seeds ``seed``, ``seed + 1``, ...; `generic_guess` with ``tf_guess``) and the best is kept
+    (`_better`: an admissible solution -- feasible, finite cost, t_f >= TF_MIN -- over the others,
+    Solve_Succeeded over Acceptable, then the smallest cost); every start is in ``history``.
+    The ``smoothing`` term is left out of the generic starts (they
     explore the local minima of the discretized problem; the term regularizes singular arcs on
     the fine grids) and is in every solve warm-started from a previous one (with a single grid,
     the best start is re-solved with it).  The refinement stops at the first grid that is not feasible.
@@ -160,7 +174,7 @@ def solve(problem: Problem, values: Mapping[str, float] | None = None, *, grid: 
             cand.history[0]["start"] = seed + j
             history.extend(cand.history)
             say(cand, f"start {seed + j}: ")
-            if _better(cand, best):
+            if _better(cand, best, problem.tf_free):
                 best = cand
         tr = best
         if len(grids) == 1 and smoothing > 0 and tr.feasible:
