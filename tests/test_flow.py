@@ -161,7 +161,7 @@ def test_unusable_or_damaged_caches_fall_back_with_one_warning(tmp_path):
     assert _run(str(cache)).returncode == 0
     module = next(cache.glob("pmp_shoot_gen_*.py"))
     module.write_text(module.read_text()[:5000])            # a truncated module
-    index = next((cache / "__pycache__").glob("*.controlled_field_ptr-*.nbi"))
+    index = next((cache / "__pycache__").glob("*.aug_field_ptr-*.nbi"))
     index.write_bytes(index.read_bytes()[:10])               # a truncated numba index
     r = _run(str(cache))
     assert r.returncode == 0 and "T 1.0" in r.stdout and "Traceback" not in r.stderr

@@ -488,6 +488,18 @@ def flow(kd, z0, ncol, t0, t1, p, sigma0, mode, detect, rtol, atol, hmax, max_ev
 
 
 @_njit(cache=True)
+def events_at(kd, y, p, out):
+    """The event functions at y into out (for the Python side: the flow's kernel, no other compile)."""
+    _events(kd, y, p, out)
+
+
+@_njit(cache=True)
+def events_grad_at(kd, y, p, out):
+    """Their gradients at y into out (NE x NY)."""
+    _events_grad(kd, y, p, out)
+
+
+@_njit(cache=True)
 def eval_point(kd, y, p, sigma, mode, u, f, ev, sw):
     """At y: the controls u, the field f, the events ev, the switching functions sw; returns
     (H, L), both with the regularization penalty (H - eps psi, L + eps psi) where it applies."""
@@ -496,8 +508,9 @@ def eval_point(kd, y, p, sigma, mode, u, f, ev, sw):
     hi = _np.empty(NU)
     hl = _np.empty(2)
     _control_bounds(kd, p, lo, hi)
-    _k.c_point(kd[_S_POINT], (_k.ptr(y), _k.ptr(p), _k.ptr(sigma), _k.ptr(mode), _k.ptr(lo), _k.ptr(hi), _k.ptr(u),
-                              _k.ptr(f), _k.ptr(ev), _k.ptr(sw), _k.ptr(hl)))
+    _controlled_field(kd, y, p, sigma, mode, lo, hi, u, _k.ptr(f))
+    _k.c_point(kd[_S_POINT], (_k.ptr(y), _k.ptr(p), _k.ptr(mode), _k.ptr(u), _k.ptr(f), _k.ptr(ev), _k.ptr(sw),
+                              _k.ptr(hl)))
     return hl[0], hl[1]
 
 

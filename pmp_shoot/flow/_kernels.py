@@ -45,7 +45,7 @@ FLOW_KERNELS: dict[str, types.FunctionType] = {
     "events": types.FunctionType(types.none(P, P, P)),
     "events_grad": types.FunctionType(types.none(P, P, P)),
     "control_bounds": types.FunctionType(types.none(P, P, P)),
-    "point": types.FunctionType(types.none(P, P, PI, PI, P, P, P, P, P, P, P)),
+    "point": types.FunctionType(types.none(P, P, PI, P, P, P, P, P)),
 }
 #: the arc sweep's kernels (bang-bang problems)
 ARC_KERNELS: dict[str, types.FunctionType] = {
@@ -54,7 +54,7 @@ ARC_KERNELS: dict[str, types.FunctionType] = {
     "arc_field_zz": types.FunctionType(types.none(P, P, P, P)),
 }
 #: the kernels whose special instance (singular and regularized modes) has the suffix _special
-BRANCH_KERNELS = ("aug_field", "point")
+BRANCH_KERNELS = ("aug_field",)
 
 SLOT_NY, SLOT_NU, SLOT_NE, SLOT_NP, SLOT_NDEP = 0, 1, 2, 3, 4
 _FIRST = 5
@@ -101,7 +101,11 @@ c_arc_field_zz = _caller(ARC_KERNELS["arc_field_zz"])
 
 @intrinsic
 def ptr(typingctx, arr):
-    """The data pointer of a contiguous array (no reference count taken)."""
+    """The data pointer of a C-contiguous array (no reference count taken); other layouts are
+    refused when the caller is compiled (a strided view's data pointer is not its elements')."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        raise TypeError(f"ptr needs a C-contiguous array, got {arr}")
+
     def codegen(context, builder, sig, args):
         return cgutils.create_struct_proxy(arr)(context, builder, value=args[0]).data
     return types.CPointer(arr.dtype)(arr), codegen
@@ -110,6 +114,9 @@ def ptr(typingctx, arr):
 @intrinsic
 def row(typingctx, arr, i):
     """The pointer to row i of a C-contiguous 2-d array (no view, no reference count taken)."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C" and arr.ndim == 2):
+        raise TypeError(f"row needs a C-contiguous 2-d array, got {arr}")
+
     def codegen(context, builder, sig, args):
         a = cgutils.create_struct_proxy(arr)(context, builder, value=args[0])
         ncols = builder.extract_value(a.shape, 1)

@@ -380,12 +380,12 @@ class HamiltonianFlow:
     def events(self, y: np.ndarray) -> np.ndarray:
         """The event functions at y (switching functions of bang controls, saturation functions)."""
         out = np.empty(self.ne)
-        self.kernels.events(self.state_costate(y), self.p, out)
+        self._core.events_at(self._kd, self.state_costate(y), self.p, out)
         return out
 
     def event_gradient(self, y: np.ndarray) -> np.ndarray:
         out = np.empty((self.ne, self.ny))
-        self.kernels.events_grad(self.state_costate(y), self.p, out)
+        self._core.events_grad_at(self._kd, self.state_costate(y), self.p, out)
         return out
 
     def point(self, y: np.ndarray, sigma: Sequence[int] | None = None,
@@ -423,7 +423,7 @@ class HamiltonianFlow:
         if S is None:
             EV = np.empty((k, self.ne))
             for r in range(k):
-                self.kernels.events(Y[r], self.p, EV[r])
+                self._core.events_at(self._kd, Y[r], self.p, EV[r])
             S = np.where(EV >= 0.0, 1, -1)
         S = np.ascontiguousarray(S, dtype=np.int64)
         md = self.mode_vector(mode)
@@ -446,13 +446,10 @@ class HamiltonianFlow:
         nnu = self.nnu
         nu = np.zeros(nnu) if nu is None else np.ascontiguousarray(nu, dtype=float)
         rows = len(self.terminal_kinds)
-        r = np.empty(rows)
-        self.kernels.terminal(y, nu, self.p, self.xf, r)
+        r, gy, gn = np.empty(rows), np.empty((rows, self.ny)), np.empty((rows, nnu))
+        self.kernels.terminal(y, nu, self.p, self.xf, r, gy, gn)
         if not gradients:
             return r, None, None
-        gy, gn = np.empty((rows, self.ny)), np.empty((rows, nnu))
-        self.kernels.terminal_grad_y(y, nu, self.p, gy)
-        self.kernels.terminal_grad_nu(y, nu, self.p, gn)
         return r, gy, gn
 
     def mayer(self, y: np.ndarray) -> float:

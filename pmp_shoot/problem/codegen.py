@@ -321,10 +321,12 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special
                "    \"\"\"`maximum_violation` at every row of Y, U.\"\"\"\n"
                "    for r in range(Y.shape[0]):\n        maximum_violation(Y[r], U[r], p, OUT[r])\n\n\n")
     out += _branch_functions(d, plan, reg, arcs, special=False)
-    out += [_FIELD_CALLS.format(sfx=""), _POINTER_WRAPPERS, _POINT.format(sfx="")]
+    varies = any(v for rows in plan for (_, _, _, v) in rows)
+    standard = _FIELD_CALLS.format(sfx="") if varies else _FIELD_CALLS_CONSTANT
+    out += [standard, _POINTER_WRAPPERS, _POINT]
     if special:
         out += _branch_functions(d, plan, {i: r for i, r in reg.items() if i in special}, arcs, special=True)
-        out += [_FIELD_CALLS.format(sfx="_special"), _SPECIAL_POINTER_WRAPPER, _POINT.format(sfx="_special")]
+        out += [_FIELD_CALLS.format(sfx="_special"), _SPECIAL_POINTER_WRAPPER]
     return out
 
 
@@ -373,23 +375,48 @@ def aug_field_ptr_special(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
 
 '''
 
-#: everything the integrator's ``eval_point`` needs, in one kernel
+#: the rest of what the integrator's ``eval_point`` needs, in one kernel
 _POINT = '''@njit(cache=True)
-def point_ptr{sfx}(y, p, sigma, mode, lo, hi, u, f, ev, sw, hl):
-    """At y: the controls u, the field f, the events ev, the switching functions sw, and (H, L)
-    into hl, both with the regularization penalty where a control is regularized (H - eps psi,
-    L + eps psi; eps = p[NP - 1])."""
-    aug_field_ptr{sfx}(y, p, sigma, mode, lo, hi, np.int64(0), u, u, u, u, f)     # compiled once, called
-    ya, pa, ua, md = carray(y, NY), carray(p, NP), carray(u, NU), carray(mode, NU)
+def point_ptr(y, p, mode, u, f, ev, sw, hl):
+    """At y, with the controls u and the field f already set (the integrator's ``aug_field``): the
+    events ev, the switching functions sw, and (H, L) into hl, both with the regularization
+    penalty where a control is regularized (H - eps psi, L + eps psi; eps = p[NP - 1])."""
+    ya, pa, ua, md, fa = carray(y, NY), carray(p, NP), carray(u, NU), carray(mode, NU), carray(f, NY)
     events(ya, pa, carray(ev, NE))
     switching(ya, ua, pa, carray(sw, NU))
     pen = 0.0
     for i in range(NU):
         if md[i] == 2:
             pen += pa[NP - 1] * penalty(i, ua, pa)
+    lag = lagrangian(ya, ua, pa)
+    h = -lag
+    for i in range(NX):                  # H = lambda . f - L, f = dH/dlambda = F[:n]
+        h += ya[NX + i] * fa[i]
     out = carray(hl, 2)
-    out[0] = hamiltonian(ya, ua, pa) - pen
-    out[1] = lagrangian(ya, ua, pa) + pen
+    out[0] = h - pen
+    out[1] = lag + pen
+
+
+'''
+
+#: the standard right-hand sides where no control varies with y in its standard law (bang and
+#: saturated values only): the variational equations are the sparse product alone (a problem of bang
+#: controls compiles neither the dense dF/dy nor the control Jacobian)
+_FIELD_CALLS_CONSTANT = '''@njit(cache=True)
+def controlled_field(y, p, sigma, mode, lo, hi, u, out):
+    """The maximizing controls u at y, then the field F(y, u) into out."""
+    set_controls(y, p, sigma, mode, lo, hi, u)
+    field(y, u, p, out)
+
+
+@njit(cache=True)
+def aug_field(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
+    """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
+    controls, the field, and Phi' = dF/dy Phi (no control varies with y in its standard law)."""
+    set_controls(z, p, sigma, mode, lo, hi, u)
+    field(z, u, p, out)
+    if ncol > 0:
+        field_jac_apply(z, u, p, z, ncol, out)
 
 
 '''
@@ -563,21 +590,21 @@ def _singular(d: Derivation, mp: dict, arcs: dict[int, SingularArc]) -> list[str
 
 
 def _terminal(d: Derivation, mp: dict) -> list[str]:
-    """terminal(y, nu, p, xf, out) and its gradients in y and nu.  A fixed final value is read
+    """terminal(y, nu, p, xf, out, gy, gn): the conditions and their gradients.  A fixed final value is read
     from ``xf`` (the final values at the parameters, `Problem.numeric`): run-time data, so that
     editing it does not change the kernels."""
     y, nu = d.y, d.nu
     xf = [sp.Symbol(f"xf[{c.index}]", real=True) for c in d.terminal]
     rows = [y[c.index] - xf[k] if c.kind == "fixed" else c.expr for k, c in enumerate(d.terminal)]
-    out = [function("terminal", "y, nu, p, xf, out", [(f"out[{k}]", e) for k, e in enumerate(rows)], mp,
-                    "Terminal conditions at t_f (fixed values, transversality, manifold).")]
-    out.append(function("terminal_grad_y", "y, nu, p, out",
-                        [(f"out[{k}, {j}]", sp.diff(e, y[j])) for k, e in enumerate(rows) for j in range(len(y))],
-                        mp, "d terminal / dy.", zero="out"))
-    out.append(function("terminal_grad_nu", "y, nu, p, out",
-                        [(f"out[{k}, {j}]", sp.diff(e, nu[j])) for k, e in enumerate(rows) for j in range(len(nu))],
-                        mp, "d terminal / dnu.", zero="out"))
-    return out
+    assignments = [(f"out[{k}]", e) for k, e in enumerate(rows)]
+    assignments += [(f"gy[{k}, {j}]", sp.diff(e, y[j])) for k, e in enumerate(rows) for j in range(len(y))]
+    assignments += [(f"gn[{k}, {j}]", sp.diff(e, nu[j])) for k, e in enumerate(rows) for j in range(len(nu))]
+    text = ("@njit(cache=True)\ndef terminal(y, nu, p, xf, out, gy, gn):\n"
+            "    \"\"\"Terminal conditions at t_f (fixed values, transversality, manifold) into out, their\n"
+            "    gradients in y and nu into gy and gn (one kernel: one compile).\"\"\"\n"
+            "    gy[:] = 0.0\n    gn[:] = 0.0\n")
+    text += body([(tg, e) for tg, e in assignments if not (tg[0] == "g" and sp.sympify(e) == 0)], mp)
+    return [text + "\n\n"]
 
 
 def arc_kernel_source(d: Derivation) -> str:
