@@ -74,8 +74,8 @@ from pmp_shoot.flow import _kernels as _k
 '''
 _TEMPLATES = ("_integrator.py", "_dense_events.py", "_arc_sweep.py")
 _CORE_SOURCES = _TEMPLATES + ("_kernels.py", "_dop853.py")
-#: called with one line when a module is generated and about to be compiled (the command line
-#: prints it to stderr: a cold start says what it is doing, once); None: silent
+#: called with one line when a module generated in this process is about to be compiled (the
+#: command line prints it to stderr: a cold start says what it is doing, once); None: silent
 announce = None
 _LOCK = threading.Lock()
 _LOADED: dict[str, ModuleType] = {}
@@ -260,13 +260,13 @@ def _load(modname: str, source, where=cache_dir, notice: str = "") -> ModuleType
                 p.unlink(missing_ok=True)
         if not path.exists() or not _intact(path):
             text = source()                 # a statement's errors are raised here, before any notice
-            if notice and announce is not None:
-                announce(notice)
             try:
                 _write_module(path, text)
             except OSError as exc:
                 raise PmpError(f"cannot write the compiled module to {directory}: {exc}") from None
         _check_numba_cache(directory, modname)
+        if _numba_files(directory, modname):
+            notice = ""                     # compiled before: loaded from numba's cache
         spec = importlib.util.spec_from_file_location(modname, path)
         module = importlib.util.module_from_spec(spec)
         sys.modules[modname] = module
@@ -275,8 +275,18 @@ def _load(modname: str, source, where=cache_dir, notice: str = "") -> ModuleType
         except Exception:
             sys.modules.pop(modname, None)
             raise
+        module._pmp_notice = notice        # said when its compile starts (`announce_compile`)
         _LOADED[modname] = module
         return module
+
+
+def announce_compile(module: ModuleType) -> None:
+    """Say, once, that a module generated in this process is about to be compiled (called where
+    the compile starts, after every input check: a refused input stays one line)."""
+    notice = getattr(module, "_pmp_notice", "")
+    if notice and announce is not None:
+        announce(notice)
+    module._pmp_notice = ""
 
 
 def compiled_module(problem: Problem, special: Collection[int] = ()) -> ModuleType:

@@ -27,7 +27,7 @@ from ..problem.derivation import Derivation, derive
 from ..problem.statement import NumericData, Problem
 from ..results import Result
 from ._kernels import arc_descriptor, flow_descriptor
-from .compiled import compiled_core, compiled_module
+from .compiled import announce_compile, compiled_core, compiled_module
 
 STATUS_NAMES = {
     0: "ok",
@@ -144,6 +144,8 @@ class HamiltonianFlow:
         self.problem = problem
         self.kernels = k = compiled_module(problem)
         self._core = compiled_core()
+        announce_compile(self._core)
+        announce_compile(k)
         self._kd = flow_descriptor(k)
         self._kd_special: dict[frozenset, np.ndarray] = {}
         self._ka: np.ndarray | None = None
@@ -363,7 +365,9 @@ class HamiltonianFlow:
         which = frozenset(int(i) for i in np.flatnonzero(md != MODE_STANDARD))
         kd = self._kd_special.get(which)
         if kd is None:
-            kd = self._kd_special[which] = flow_descriptor(self.kernels, self.special_kernels(which))
+            special = self.special_kernels(which)
+            announce_compile(special)
+            kd = self._kd_special[which] = flow_descriptor(self.kernels, special)
         return kd
 
     def special_kernels(self, controls: Collection[int]) -> ModuleType:
