@@ -91,3 +91,18 @@ def test_verify_says_the_end_point_is_not_strictly_bang_bang(tmp_path):
     assert not sbb["holds"] and abs(sbb["endpoints"]["u"]["tf"]["phi"]) < 1e-9
     assert any("t_f" in line for line in sbb["chattering"])
     assert math.isfinite(sbb["endpoints"]["u"]["t0"]["phi"]) and abs(sbb["endpoints"]["u"]["t0"]["phi"]) > 1e-3
+
+
+def test_an_order_1_end_point_is_a_junction_not_chattering():
+    """x' = u, |u| <= 1, min int x^2, x(0) = 1 to x(t_f) = 0, t_f free (written here): u = -1,
+    t_f = 1, cost 1/3, lambda(t) = -(1 - t)^2, so phi = lambda vanishes at t_f (H(t_f) = 0) -- but
+    phi'' = 2u: the singular arc x = 0 has order 1, the end point is a junction with it (staying at
+    0 costs nothing), no chattering, and the extremal is converged."""
+    x, w = sp.symbols("x w", real=True)
+    problem = Problem(name="order_one_end_test", states=(x,), controls=(Control(w, -1, 1),), dynamics=(w,),
+                      lagrange=x ** 2, final_time=free(guess=1.2), initial=(1.0,), final=(0.0,))
+    ext = solve(problem, Guess(costate0=[-0.8], tf=1.2))
+    assert ext.converged, ext.reason
+    assert "chattering" not in ext.extra and "chattering" not in ext.reason
+    assert ext.tf == pytest.approx(1.0, abs=1e-9) and ext.cost == pytest.approx(1 / 3, abs=1e-9)
+    assert ext.costate0[0] == pytest.approx(-1.0, abs=1e-8)

@@ -42,7 +42,7 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import PmpError
-from ..problem import algebra, codegen, constraints, derivation, laws, singular, statement
+from ..problem import algebra, codegen, constraints, derivation, kernel_calls, laws, singular, statement
 from ..problem.derivation import derive
 from ..problem.statement import Problem
 
@@ -83,7 +83,7 @@ _WARNED: set[str] = set()
 _PRIVATE: list[Path] = []
 #: the sources that turn a problem into code, as imported: part of the cache key
 _GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen, laws, algebra,
-                                                             constraints))
+                                                             constraints, kernel_calls))
 
 
 def _law_sources(problem: Problem) -> str:
@@ -143,10 +143,11 @@ def cache_dir() -> Path:
 
 def core_dir() -> Path:
     """Where the integrator's module and its numba cache live: ``$PMP_SHOOT_CORE_CACHE`` if set,
-    else beside the installed package (compiled once per installation, whatever
-    ``$PMP_SHOOT_CACHE`` says), or `cache_dir()` where that folder cannot be used."""
+    else ``~/.cache/pmp_shoot/core`` -- shared by every problem cache (``$PMP_SHOOT_CACHE``), so the
+    integrator is compiled once per installation and user -- or `cache_dir()` where that folder
+    cannot be used."""
     root = os.environ.get("PMP_SHOOT_CORE_CACHE")
-    path = Path(root).expanduser() if root else Path(__file__).parent / "_core"
+    path = Path(root).expanduser() if root else Path.home() / ".cache" / "pmp_shoot" / "core"
     return path if _usable(path) is None else cache_dir()
 
 

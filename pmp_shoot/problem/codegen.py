@@ -31,6 +31,7 @@ from typing import Any
 import sympy as sp
 from sympy.printing.pycode import pycode
 
+from . import kernel_calls
 from .derivation import Derivation
 from .singular import SingularArc, SingularArcError, analyze, regularized_law
 
@@ -322,130 +323,12 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special
                "    for r in range(Y.shape[0]):\n        maximum_violation(Y[r], U[r], p, OUT[r])\n\n\n")
     out += _branch_functions(d, plan, reg, arcs, special=False)
     varies = any(v for rows in plan for (_, _, _, v) in rows)
-    standard = _FIELD_CALLS.format(sfx="") if varies else _FIELD_CALLS_CONSTANT
-    out += [standard, _POINTER_WRAPPERS, _POINT]
+    standard = kernel_calls.FIELD_CALLS.format(sfx="") if varies else kernel_calls.FIELD_CALLS_CONSTANT
+    out += [standard, kernel_calls.POINTER_WRAPPERS, kernel_calls.POINT]
     if special:
         out += _branch_functions(d, plan, {i: r for i, r in reg.items() if i in special}, arcs, special=True)
-        out += [_FIELD_CALLS.format(sfx="_special"), _SPECIAL_POINTER_WRAPPER]
+        out += [kernel_calls.FIELD_CALLS.format(sfx="_special"), kernel_calls.SPECIAL_POINTER_WRAPPER]
     return out
-
-
-#: the integrator's two right-hand sides, in the kernel module so that the control law, the field
-#: and the variational equations are one call from the integrator (compiled together, inlined)
-_FIELD_CALLS = '''@njit(cache=True)
-def controlled_field{sfx}(y, p, sigma, mode, lo, hi, u, out):
-    """The maximizing controls u at y, then the field F(y, u) into out."""
-    set_controls{sfx}(y, p, sigma, mode, lo, hi, u)
-    field(y, u, p, out)
-
-
-@njit(cache=True)
-def aug_field{sfx}(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
-    controls, the field, and Phi' = (dF/dy + dF/du du/dy) Phi (sparse when no control varies)."""
-    set_controls{sfx}(z, p, sigma, mode, lo, hi, u)
-    field(z, u, p, out)
-    if ncol == 0:
-        return
-    if not controls_vary{sfx}(sigma, mode):
-        field_jac_apply(z, u, p, z, ncol, out)
-        return
-    field_jac(z, u, p, J)
-    control_jacobian{sfx}(z, u, p, sigma, mode, J, Bu, du)
-    for r in range(NY):
-        for c in range(ncol):
-            out[NY + r * ncol + c] = 0.0
-        for k in range(NY):
-            jrk = J[r, k]
-            if jrk != 0.0:
-                base = NY + k * ncol
-                for c in range(ncol):
-                    out[NY + r * ncol + c] += jrk * z[base + c]
-
-
-'''
-
-_SPECIAL_POINTER_WRAPPER = '''@njit(cache=True)
-def aug_field_ptr_special(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    nz = NY * (1 + ncol)
-    aug_field_special(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU),
-                      carray(hi, NU), ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY),
-                      carray(out, nz))
-
-
-'''
-
-#: the rest of what the integrator's ``eval_point`` needs, in one kernel
-_POINT = '''@njit(cache=True)
-def point_ptr(y, p, mode, u, f, ev, sw, hl):
-    """At y, with the controls u and the field f already set (the integrator's ``aug_field``): the
-    events ev, the switching functions sw, and (H, L) into hl, both with the regularization
-    penalty where a control is regularized (H - eps psi, L + eps psi; eps = p[NP - 1])."""
-    ya, pa, ua, md, fa = carray(y, NY), carray(p, NP), carray(u, NU), carray(mode, NU), carray(f, NY)
-    events(ya, pa, carray(ev, NE))
-    switching(ya, ua, pa, carray(sw, NU))
-    pen = 0.0
-    for i in range(NU):
-        if md[i] == 2:
-            pen += pa[NP - 1] * penalty(i, ua, pa)
-    lag = lagrangian(ya, ua, pa)
-    h = -lag
-    for i in range(NX):                  # H = lambda . f - L, f = dH/dlambda = F[:n]
-        h += ya[NX + i] * fa[i]
-    out = carray(hl, 2)
-    out[0] = h - pen
-    out[1] = lag + pen
-
-
-'''
-
-#: the standard right-hand sides where no control varies with y in its standard law (bang and
-#: saturated values only): the variational equations are the sparse product alone (a problem of bang
-#: controls compiles neither the dense dF/dy nor the control Jacobian)
-_FIELD_CALLS_CONSTANT = '''@njit(cache=True)
-def controlled_field(y, p, sigma, mode, lo, hi, u, out):
-    """The maximizing controls u at y, then the field F(y, u) into out."""
-    set_controls(y, p, sigma, mode, lo, hi, u)
-    field(y, u, p, out)
-
-
-@njit(cache=True)
-def aug_field(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
-    controls, the field, and Phi' = dF/dy Phi (no control varies with y in its standard law)."""
-    set_controls(z, p, sigma, mode, lo, hi, u)
-    field(z, u, p, out)
-    if ncol > 0:
-        field_jac_apply(z, u, p, z, ncol, out)
-
-
-'''
-
-#: the kernels the compiled integrator calls (`pmp_shoot.flow._kernels`), taking data pointers and
-#: viewing them as arrays of the problem's sizes (views without reference counts)
-_POINTER_WRAPPERS = '''@njit(cache=True)
-def aug_field_ptr(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
-    nz = NY * (1 + ncol)
-    aug_field(carray(z, nz), carray(p, NP), carray(sigma, NE), carray(mode, NU), carray(lo, NU), carray(hi, NU),
-              ncol, carray(u, NU), carray(J, (NY, NY)), carray(Bu, (NY, NU)), carray(du, NY), carray(out, nz))
-
-
-@njit(cache=True)
-def events_ptr(y, p, out):
-    events(carray(y, NY), carray(p, NP), carray(out, NE))
-
-
-@njit(cache=True)
-def events_grad_ptr(y, p, out):
-    events_grad(carray(y, NY), carray(p, NP), carray(out, (NE, NY)))
-
-
-@njit(cache=True)
-def control_bounds_ptr(p, lo, hi):
-    control_bounds(carray(p, NP), carray(lo, NU), carray(hi, NU))
-
-
-'''
 
 
 def _branch_functions(d: Derivation, plan: list, reg: dict, arcs: dict[int, SingularArc], special: bool
