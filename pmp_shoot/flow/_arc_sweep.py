@@ -2,10 +2,11 @@
 """Template of the compiled arc sweep: the state and its first and second variations along a
 sequence of bang arcs (the arc-duration problem of Kaya and Noakes; `pmp_shoot.analysis.arcs`).
 
-Appended to a bang-bang problem's generated module after the integrator template (it uses the
-integrator's DOP853 coefficients and error norm, and the generated ``arc_field``, ``arc_field_z``,
-``arc_field_zz`` with the sizes NA (arc state: the states, and the running cost when L is not
-constant) and NPA (parameters)).
+Written after the integrator template into the one generated integrator module (it uses the
+integrator's DOP853 coefficients and error norm); a bang-bang problem's generated ``arc_field``,
+``arc_field_z``, ``arc_field_zz`` are reached through the descriptor ``ka``
+(`pmp_shoot.flow._kernels.arc_descriptor`: the sizes NA -- the arc state: the states, and the
+running cost when L is not constant -- and NPA, the parameters, then the kernels' addresses).
 
 With v = (xi_1..xi_N, q_1..q_r) -- the arc durations and selected parameters q -- it integrates
 w, S = dw/dv and T = d2w/dv2 by the variational and second-order variational equations along

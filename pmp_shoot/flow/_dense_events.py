@@ -1,6 +1,6 @@
 # ruff: noqa: F821
-"""Template of the integrator's dense output and event location (numba), appended to the
-integrator template (`_integrator.py`) in a problem's generated module: the 7th order DOP853
+"""Template of the integrator's dense output and event location (numba), written after the
+integrator template (`_integrator.py`) into the one generated integrator module: the 7th order DOP853
 interpolant of the last step (of the whole augmented state, or of the event functions' entries
 only), the event functions on it, the Illinois bracketing of a sign change (`_locate`), and the
 search for two zeros inside one step -- a short arc -- where sigma_k e_k dips between samples

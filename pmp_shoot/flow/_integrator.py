@@ -1,11 +1,13 @@
 # ruff: noqa: F821
 """Template of the compiled state-costate integrator (numba), with events.
 
-Not imported on its own: `pmp_shoot.flow.compiled` appends it to a problem's generated kernels
-(`pmp_shoot.problem.codegen`: ``field``, ``field_jac``, ``field_jac_apply``, ``field_du``,
-``events``, ``events_grad``, ``set_controls``, ``controls_vary``, ``control_jacobian``,
-``control_bounds``, ``hamiltonian``, ``lagrangian``, ``penalty`` and the sizes NY, NU, NE, NP),
-so that the integrator reaches them as globals of one cached module.
+Not imported on its own: `pmp_shoot.flow.compiled` writes it, with the dense output
+(`_dense_events.py`) and the arc sweep (`_arc_sweep.py`), into one generated module compiled once
+per installation and shared by every problem.  A problem's kernels are reached through the
+descriptor ``kd`` of `pmp_shoot.flow._kernels` (its sizes ``kd[_NY]`` ..., its event tables, and
+the addresses of its generated ``aug_field``, ``events``, ``events_grad``, ``control_bounds`` and
+``point``, `pmp_shoot.problem.kernel_calls`), called with data pointers by the small inlined
+helpers below.
 
 The integrator is Dormand-Prince 8(5,3) (Hairer's DOP853, coefficients from SciPy) with its 7th
 order dense output, applied to the augmented system
@@ -13,7 +15,7 @@ order dense output, applied to the augmented system
     z = (y, Phi),   y' = F(y, u(y)),   Phi' = dF/dy . Phi      (variational equations)
 
 with one error norm over y and Phi, so that the variational part has its own error control.
-The controls are set by the generated ``set_controls`` from y, the branch signs sigma (one per
+The controls are set by the problem's control law (in ``aug_field``) from y, the branch signs sigma (one per
 event: the side of a bang control's switching function, or of a smooth control's saturation
 functions) and the modes (standard, singular, regularized).  An event is a zero of an event
 function e_k with a sign change against sigma_k; it is searched for on the dense output at

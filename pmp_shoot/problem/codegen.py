@@ -218,7 +218,7 @@ def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
 
 #: the kernels inlined (numba IR) into the pointer wrappers the integrator calls: one call per
 #: right-hand side, and the wrappers' array views need no reference counts
-_INLINED = ("field", "set_controls", "set_controls_special", "controlled_field", "controlled_field_special",
+_INLINED = ("field", "set_controls", "set_controls_special",
             "aug_field", "aug_field_special", "field_jac_apply", "controls_vary", "controls_vary_special", "events",
             "events_grad", "control_bounds", "hamiltonian", "lagrangian", "switching", "penalty", "arc_field",
             "arc_field_z", "arc_field_zz", "field_jac", "field_du", "control_jacobian", r"control_\d+_\d+",

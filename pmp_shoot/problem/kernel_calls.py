@@ -9,16 +9,9 @@ and ``point_ptr``, each taking data pointers and viewing them as arrays of the p
 ``_special`` variants carry the singular and regularized modes.
 """
 
-#: the integrator's two right-hand sides, in the kernel module so that the control law, the field
-#: and the variational equations are one call from the integrator (compiled together, inlined)
+#: the integrator's right-hand side, in the kernel module so that the control law, the field and
+#: the variational equations are one call from the integrator (compiled together, inlined)
 FIELD_CALLS = '''@njit(cache=True)
-def controlled_field{sfx}(y, p, sigma, mode, lo, hi, u, out):
-    """The maximizing controls u at y, then the field F(y, u) into out."""
-    set_controls{sfx}(y, p, sigma, mode, lo, hi, u)
-    field(y, u, p, out)
-
-
-@njit(cache=True)
 def aug_field{sfx}(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
     """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
     controls, the field, and Phi' = (dF/dy + dF/du du/dy) Phi (sparse when no control varies)."""
@@ -78,17 +71,10 @@ def point_ptr(y, p, mode, u, f, ev, sw, hl):
 
 '''
 
-#: the standard right-hand sides where no control varies with y in its standard law (bang and
+#: the standard right-hand side where no control varies with y in its standard law (bang and
 #: saturated values only): the variational equations are the sparse product alone (a problem of bang
 #: controls compiles neither the dense dF/dy nor the control Jacobian)
 FIELD_CALLS_CONSTANT = '''@njit(cache=True)
-def controlled_field(y, p, sigma, mode, lo, hi, u, out):
-    """The maximizing controls u at y, then the field F(y, u) into out."""
-    set_controls(y, p, sigma, mode, lo, hi, u)
-    field(y, u, p, out)
-
-
-@njit(cache=True)
 def aug_field(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
     """Right-hand side of the augmented system z = (y, Phi), Phi row-major NY x ncol: the
     controls, the field, and Phi' = dF/dy Phi (no control varies with y in its standard law)."""
