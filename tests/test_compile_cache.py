@@ -37,6 +37,7 @@ def test_the_structure_key_ignores_values_and_names_only():
     base = cache_key(_energy())
     assert cache_key(_energy(name="renamed", a=-2.5, b=0.75)) == base
     assert cache_key(_energy(final_time=2.0)) == base                        # a fixed t_f: run-time data
+    assert compiled_module(_energy(name="n" * 300)) is compiled_module(_energy())   # no name in the cache's files
     # what changes the derived system changes the key
     assert cache_key(_energy(final=(0.0, free()))) != base                   # a final component freed
     assert cache_key(_energy(initial=(free(), 0.0))) != base

@@ -318,6 +318,7 @@ MODELS = {
     "no PROBLEM": (_HEAD + "OTHER = 1\n", "does not define PROBLEM"),
     "syntax error": (_HEAD + "PROBLEM = Problem(\n", "syntax error at line"),
     "raising": (_HEAD + "raise RuntimeError('boom in the model')\n", "RuntimeError: boom in the model"),
+    "calling sys.exit": (_HEAD + "import sys\nsys.exit(0)\n", "called sys.exit(0)"),
     "not a Problem": (_HEAD + "PROBLEM = 42\n", "not a pmp_shoot.Problem"),
     "underdetermined": (_statement(initial="(free, 0)", final="(free, 0)", dynamics="(u, u)",
                                    lagrange="1 + u**2", controls="(Control(u),)"), "underdetermined"),
@@ -967,3 +968,8 @@ def test_a_truncated_numba_cache_file_is_recompiled(suffix, seeded_cache, tmp_pa
     damaged.write_bytes(damaged.read_bytes()[:10])
     _ok(_process(cache), "damaged numba cache")
     _ok(_process(cache), None)
+
+
+def test_a_guess_from_a_newer_pmp_shoot_is_refused(tmp_path, capsys):
+    g = write(tmp_path / "g.json", json.dumps({"schema": "pmp_shoot.extremal/99", "costate0": [1.0, 1.0], "tf": 2.0}))
+    refused(capsys, ["solve", "--model", "double_integrator", "--guess", g], "newer pmp_shoot")

@@ -75,6 +75,8 @@ def load_problem(spec: str) -> Problem:
         raise InputError(f"--model {spec}: cannot import {exc.name}") from None
     except SyntaxError as exc:
         raise InputError(f"--model {spec}: syntax error at line {exc.lineno}: {exc.msg}") from None
+    except SystemExit as exc:       # not an Exception: it would end pmp-shoot with the file's code
+        raise InputError(f"--model {spec}: the file called sys.exit({exc.code!r}) while it was loaded") from None
     except Exception as exc:  # noqa: BLE001 - a user's file may raise anything: one line, no traceback
         raise InputError(f"--model {spec}: {type(exc).__name__}: {exc}") from None
     _LOADED[spec] = problem

@@ -16,6 +16,7 @@ from typing import Any
 from ..errors import GuessError
 from ..io import read_json_object
 from ..problem import Problem
+from .extremal import Extremal
 
 
 @dataclass
@@ -49,7 +50,15 @@ def _numbers(d: dict, key: str, n: int | None, where: str) -> list[float] | None
 
 
 def guess_from_dict(d: dict[str, Any], problem: Problem, where: str = "guess") -> Guess:
-    """Validate a guess record for ``problem`` (one-line GuessError otherwise)."""
+    """Validate a guess record for ``problem`` (one-line GuessError otherwise): a plain guess, or
+    a record pmp_shoot wrote (an extremal of a schema version this one reads)."""
+    schema = d.get("schema")
+    if schema is not None:
+        kind, current = Extremal.schema_kind()
+        k, _, v = str(schema).rpartition("/")
+        if k == kind and (not v.isdigit() or int(v) > current):
+            raise GuessError(f"{where}: {schema} was written by a newer pmp_shoot (this one reads up to "
+                             f"{kind}/{current})")
     lam = _numbers(d, "costate0", problem.n, where)
     if lam is None:
         raise GuessError(f"{where} has no 'costate0'")
