@@ -23,6 +23,7 @@ import numpy as np
 
 from ..flow.flow import HamiltonianFlow
 from ..solution.extremal import Extremal
+from ..solution.measure import boundary_of
 from .conjugate import segments_of
 
 #: phi_j and phi_j' below this, relative to max(1, |lambda|) at the end point: on the singular surface
@@ -62,6 +63,8 @@ def end_point_chattering(flow: HamiltonianFlow, ext: Extremal, tol: float = TOL)
     if "bang" not in flow.law_kinds or not ext.arcs:
         return []
     segs = segments_of(flow, ext)
+    if any(boundary_of(s.arc) is not None for s in segs):
+        return []                   # boundary arcs of path constraints: their own checks apply
     first, last = segs[0], segs[-1]
     r = flow(last.y0, float(last.t0), float(last.t1), sigma0=last.arc.sigma0, mode=last.arc.mode,
              detect=last.arc.detect)
