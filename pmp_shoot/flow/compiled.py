@@ -1,4 +1,4 @@
-"""The compiled modules: one integrator per installation, one small kernel module per problem.
+"""The compiled modules: one integrator per installation, one small kernel module per problem structure.
 
 `compiled_core()` is the problem-independent integrator: the templates `_integrator.py`,
 `_dense_events.py` and `_arc_sweep.py` in one generated module (so that numba's on-disk cache,
