@@ -5,7 +5,8 @@ derivation of one `Problem` (`pmp_shoot.problem.derivation`, `pmp_shoot.problem.
 
 - sizes NX, NY = 2 NX, NU, NE (events), NP (parameters + the regularization's eps, last), NNU;
 - the state-costate field F(y, u) = (dH/dlambda, -dH/dx), dF/dy (dense, and a sparse product
-  with a variation matrix), dF/du; H and L; the switching functions dH/du;
+  with a variation matrix), dF/du; L (H is lambda . F[:n] - L, in ``point_ptr``); the switching
+  functions dH/du;
 - the events (switching functions of bang controls, saturation functions of smooth ones), their
   gradients, and ``set_controls`` -- the maximizing control as a function of y and of the
   integrator's branch signs sigma (one per event) and modes (standard, singular, regularized);
@@ -182,8 +183,6 @@ def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
     parts.append(function("field_du", "y, u, p, out",
                           [(f"out[{i}, {j}]", B[i, j]) for i in range(ny) for j in range(m)], mp,
                           "dF/du."))
-    parts.append(function("hamiltonian", "y, u, p", [("h", d.hamiltonian)], mp,
-                          "H = lambda . f - L (lambda_0 = -1).", returns="h"))
     parts.append(function("lagrangian", "y, u, p", [("v", pr.lagrange)], mp,
                           "The Lagrange integrand L(x, u).", returns="v"))
     parts.append(function("mayer", "y, p", [("v", pr.mayer)], mp, "The Mayer term g(x).", returns="v"))
@@ -220,7 +219,7 @@ def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
 #: right-hand side, and the wrappers' array views need no reference counts
 _INLINED = ("field", "set_controls", "set_controls_special",
             "aug_field", "aug_field_special", "field_jac_apply", "controls_vary", "controls_vary_special", "events",
-            "events_grad", "control_bounds", "hamiltonian", "lagrangian", "switching", "penalty", "arc_field",
+            "events_grad", "control_bounds", "lagrangian", "switching", "penalty", "arc_field",
             "arc_field_z", "arc_field_zz", "field_jac", "field_du", "control_jacobian", r"control_\d+_\d+",
             r"control_grad_\d+_\d+")
 
