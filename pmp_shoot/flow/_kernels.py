@@ -54,7 +54,8 @@ ARC_KERNELS: dict[str, types.FunctionType] = {
     "arc_field_zz": types.FunctionType(types.none(P, P, P, P)),
 }
 #: the kernels whose special instance (singular and regularized modes) has the suffix _special
-BRANCH_KERNELS = ("aug_field",)
+#: (``point``: the regularization penalty in H and L)
+BRANCH_KERNELS = ("aug_field", "point")
 
 SLOT_NY, SLOT_NU, SLOT_NE, SLOT_NP, SLOT_NDEP = 0, 1, 2, 3, 4
 _FIRST = 5

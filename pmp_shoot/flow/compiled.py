@@ -42,7 +42,7 @@ from pathlib import Path
 from types import ModuleType
 
 from ..errors import PmpError
-from ..problem import algebra, codegen, constraints, derivation, kernel_calls, laws, singular, statement
+from ..problem import algebra, codegen, constraints, derivation, kernel_calls, laws, singular, statement, tape
 from ..problem.derivation import derive
 from ..problem.statement import Problem
 
@@ -83,7 +83,8 @@ _WARNED: set[str] = set()
 _PRIVATE: list[Path] = []
 #: the sources that turn a problem into code, as imported: part of the cache key
 _GENERATOR = "".join(Path(m.__file__).read_text() for m in (statement, derivation, singular, codegen, laws, algebra,
-                                                             constraints, kernel_calls))
+                                                             constraints, kernel_calls, tape)) \
+    + Path(__file__).with_name("_tape.py").read_text()      # the tapes' emitter (read, not imported: numba)
 
 
 def _law_sources(problem: Problem) -> str:

@@ -32,7 +32,7 @@ from typing import Any
 import sympy as sp
 from sympy.printing.pycode import pycode
 
-from . import kernel_calls
+from . import kernel_calls, tape
 from .derivation import Derivation
 from .singular import SingularArc, SingularArcError, analyze, regularized_law
 
@@ -43,7 +43,9 @@ EVENT_SWITCH, EVENT_LOWER, EVENT_UPPER, EVENT_ON = 0, 1, 2, 3
 #: a singular derivative larger than this (sympy operation count) ends the search for an order
 _MAX_OPS = 40000
 
-HEADER_IMPORTS = ("from math import (acos, acosh, asin, asinh, atan, atan2, atanh, copysign, cos, cosh, erf, exp, "
+HEADER_IMPORTS = ("from numba.extending import intrinsic\n"
+                  "from pmp_shoot.flow import _tape\n"
+                  "from math import (acos, acosh, asin, asinh, atan, atan2, atanh, copysign, cos, cosh, erf, exp, "
                   "expm1, floor, hypot, inf, log, log1p, pi, sin, sinh, sqrt, tan, tanh)  # noqa: F401")
 
 
@@ -81,6 +83,24 @@ def body(assignments: list[tuple[str, sp.Expr]], mapping: dict, indent: str = " 
     return "\n".join(lines) + "\n"
 
 
+def straight_line(name: str, args: str, assignments: list[tuple[str, sp.Expr]], mapping: dict,
+                  returns: str | None = None) -> tuple[str, str]:
+    """(module-level prelude, function body) computing ``assignments`` in the function ``name``
+    of arguments ``args``: a large formula as a tape (`pmp_shoot.problem.tape`: compiled past
+    numba's front end, `pmp_shoot.flow._tape`), a small one or one the tape cannot express as
+    Python statements.  With ``returns`` the body ends by returning that target."""
+    names = [a.strip() for a in args.split(",")]
+    code = tape.tape([(tg, sp.sympify(e).xreplace(mapping)) for tg, e in assignments], names, returns)
+    if code is None:
+        text = body(assignments, mapping) if assignments else ""
+        return "", text + (f"    return {returns}\n" if returns else "")
+    intr = f"_tape_{name}"
+    prelude = (f"_TAPE_{name} = {code!r}\n\n\n@intrinsic\ndef {intr}(typingctx, {args}):\n"
+               f"    return _tape.typed(_TAPE_{name}, {returns is not None}, {args})\n\n\n")
+    call = f"{intr}({args})"
+    return prelude, f"    return {call}\n" if returns else f"    {call}\n"
+
+
 def function(name: str, args: str, assignments: list[tuple[str, sp.Expr]], mapping: dict,
              doc: str, returns: str | None = None, zero: str | None = None) -> str:
     """An njit-compiled function computing ``assignments`` (``zero``: an array zeroed first)."""
@@ -90,10 +110,10 @@ def function(name: str, args: str, assignments: list[tuple[str, sp.Expr]], mappi
         assignments = [(t, e) for t, e in assignments if sp.sympify(e) != 0]
         if not assignments and not returns:
             return text + "\n\n"
-    text += body(assignments, mapping)
-    if returns:
-        text += f"    return {returns}\n"
-    return text + "\n\n"
+    elif not assignments and not returns:
+        return text + "    pass\n\n\n"
+    prelude, code = straight_line(name, args, assignments, mapping, returns)
+    return prelude + text + code + "\n\n"
 
 
 def _dispatch(name: str, args: str, cases: dict[int, str], default: str, doc: str) -> str:
@@ -323,10 +343,12 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special
     out += _branch_functions(d, plan, reg, arcs, special=False)
     varies = any(v for rows in plan for (_, _, _, v) in rows)
     standard = kernel_calls.FIELD_CALLS.format(sfx="") if varies else kernel_calls.FIELD_CALLS_CONSTANT
-    out += [standard, kernel_calls.POINTER_WRAPPERS, kernel_calls.POINT]
+    out += [standard, kernel_calls.POINTER_WRAPPERS, kernel_calls.POINT.format(sfx="", penalty="", doc="")]
     if special:
         out += _branch_functions(d, plan, {i: r for i, r in reg.items() if i in special}, arcs, special=True)
-        out += [kernel_calls.FIELD_CALLS.format(sfx="_special"), kernel_calls.SPECIAL_POINTER_WRAPPER]
+        out += [kernel_calls.FIELD_CALLS.format(sfx="_special"), kernel_calls.SPECIAL_POINTER_WRAPPER,
+                kernel_calls.POINT.format(sfx="_special", penalty=kernel_calls.POINT_PENALTY,
+                                          doc=kernel_calls.POINT_PENALTY_DOC)]
     return out
 
 
@@ -485,8 +507,9 @@ def _terminal(d: Derivation, mp: dict) -> list[str]:
             "    \"\"\"Terminal conditions at t_f (fixed values, transversality, manifold) into out, their\n"
             "    gradients in y and nu into gy and gn (one kernel: one compile).\"\"\"\n"
             "    gy[:] = 0.0\n    gn[:] = 0.0\n")
-    text += body([(tg, e) for tg, e in assignments if not (tg[0] == "g" and sp.sympify(e) == 0)], mp)
-    return [text + "\n\n"]
+    prelude, code = straight_line("terminal", "y, nu, p, xf, out, gy, gn",
+                                  [(tg, e) for tg, e in assignments if not (tg[0] == "g" and sp.sympify(e) == 0)], mp)
+    return [prelude + text + (code or "    pass\n") + "\n\n"]
 
 
 def arc_kernel_source(d: Derivation) -> str:
@@ -522,11 +545,13 @@ def arc_kernel_source(d: Derivation) -> str:
         if zero:
             text += "    out[:] = 0.0\n"
             assignments = [(t, e) for t, e in assignments if sp.sympify(e) != 0]
+        prelude = ""
         if assignments:
-            text += body(assignments, mapping)
+            prelude, code = straight_line(name, "y, s, p, out", assignments, mapping)
+            text += code
         elif not zero:
             text += "    pass\n"
-        return text + "\n\n"
+        return prelude + text + "\n\n"
 
     head = f"NA = {len(w)}\nNPA = {len(params)}\nARC_COST = {bool(cost_state)}\n\n\n"
     wrappers = "".join(

@@ -47,20 +47,17 @@ def aug_field_ptr_special(z, p, sigma, mode, lo, hi, ncol, u, J, Bu, du, out):
 
 '''
 
-#: the rest of what the integrator's ``eval_point`` needs, in one kernel
+#: the rest of what the integrator's ``eval_point`` needs, in one kernel (``{sfx}`` and ``{penalty}``:
+#: the special instance adds the regularization penalty of the regularized controls)
 POINT = '''@njit(cache=True)
-def point_ptr(y, p, mode, u, f, ev, sw, hl):
+def point_ptr{sfx}(y, p, mode, u, f, ev, sw, hl):
     """At y, with the controls u and the field f already set (the integrator's ``aug_field``): the
-    events ev, the switching functions sw, and (H, L) into hl, both with the regularization
-    penalty where a control is regularized (H - eps psi, L + eps psi; eps = p[NP - 1])."""
+    events ev, the switching functions sw, and (H, L) into hl{doc}."""
     ya, pa, ua, md, fa = carray(y, NY), carray(p, NP), carray(u, NU), carray(mode, NU), carray(f, NY)
     events(ya, pa, carray(ev, NE))
     switching(ya, ua, pa, carray(sw, NU))
     pen = 0.0
-    for i in range(NU):
-        if md[i] == 2:
-            pen += pa[NP - 1] * penalty(i, ua, pa)
-    lag = lagrangian(ya, ua, pa)
+{penalty}    lag = lagrangian(ya, ua, pa)
     h = -lag
     for i in range(NX):                  # H = lambda . f - L, f = dH/dlambda = F[:n]
         h += ya[NX + i] * fa[i]
@@ -70,6 +67,14 @@ def point_ptr(y, p, mode, u, f, ev, sw, hl):
 
 
 '''
+#: the penalty lines of the special ``point`` (eps = p[NP - 1])
+POINT_PENALTY = '''    for i in range(NU):
+        if md[i] == 2:
+            pen += pa[NP - 1] * penalty(i, ua, pa)
+'''
+POINT_PENALTY_DOC = (", both with the regularization\n    penalty where a control is regularized (H - eps psi, "
+                     "L + eps psi; eps = p[NP - 1])")
+
 
 #: the standard right-hand side where no control varies with y in its standard law (bang and
 #: saturated values only): the variational equations are the sparse product alone (a problem of bang
