@@ -30,6 +30,11 @@ The tape is a tuple of instructions; instruction i's value is referred to by i:
     ("f", name, i, ...)     math.<name>(values)
     ("s", k, (i, ...), i)   store value i into element (i, ...) of argument k
     ("r", i)                return value i (the kernel returns a float)
+    ("vareq", kz, kn, ko, ny, rows)
+                            the variational product: for c < argument kn (an integer), for each
+                            row r, element ny + r kn + c of argument ko is the sum over the pairs
+                            (j, i) of rows[r] of value i times element ny + j kn + c of argument kz
+                            (Phi' = dF/dy Phi with the nonzero entries of dF/dy in registers)
 """
 
 from __future__ import annotations
@@ -63,6 +68,32 @@ def _divide(context: Any, builder: ir.IRBuilder, x: ir.Value, y: ir.Value) -> ir
     with cgutils.if_zero(builder, y):
         context.error_model.fp_zero_division(builder, ("division by zero",))
     return builder.fdiv(x, y)
+
+
+def _variational(context: Any, builder: ir.IRBuilder, argtypes: tuple, args: tuple, arrays: list,
+                 values: list, operands: tuple) -> None:
+    """The ``vareq`` instruction: a loop over the columns of Phi, the rows unrolled."""
+    kz, kn, ko, ny, rows = operands
+    i64 = ir.IntType(64)
+    ncol = context.cast(builder, args[kn], argtypes[kn], types.int64)
+
+    def at(k: int, index: ir.Value) -> ir.Value:
+        ary = arrays[k]
+        return cgutils.get_item_pointer2(context, builder, data=ary.data, shape=cgutils.unpack_tuple(
+            builder, ary.shape, 1), strides=cgutils.unpack_tuple(builder, ary.strides, 1),
+            layout=argtypes[k].layout, inds=[index])
+
+    with cgutils.for_range(builder, ncol) as loop:
+        c = loop.index
+        for r, pairs in enumerate(rows):
+            acc = None
+            for j, i in pairs:
+                zj = builder.load(at(kz, builder.add(builder.add(ir.Constant(i64, ny), builder.mul(
+                    ir.Constant(i64, j), ncol)), c)))
+                term = builder.fmul(values[i], zj)
+                acc = term if acc is None else builder.fadd(acc, term)
+            target = at(ko, builder.add(builder.add(ir.Constant(i64, ny), builder.mul(ir.Constant(i64, r), ncol)), c))
+            builder.store(ir.Constant(_F64, 0.0) if acc is None else acc, target)
 
 
 def emit(context: Any, builder: ir.IRBuilder, argtypes: tuple, args: tuple, tape: tuple) -> ir.Value | None:
@@ -117,6 +148,8 @@ def emit(context: Any, builder: ir.IRBuilder, argtypes: tuple, args: tuple, tape
             builder.store(values[ins[3]], element(ins[1], ins[2]))
         elif op == "r":
             result = values[ins[1]]
+        elif op == "vareq":
+            _variational(context, builder, argtypes, args, arrays, values, ins[1:])
         else:
             raise ValueError(f"unknown tape instruction {ins!r}")
         values.append(v)

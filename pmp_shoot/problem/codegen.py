@@ -191,15 +191,7 @@ def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
     parts.append(function("field_jac", "y, u, p, out",
                           [(f"out[{i}, {j}]", J[i, j]) for i in range(ny) for j in range(ny)], mp,
                           "dF/dy at fixed u."))
-    nonzero = [(i, j) for i in range(ny) for j in range(ny) if J[i, j] != 0]
-    text = ("@njit(cache=True)\ndef field_jac_apply(y, u, p, z, ncol, out):\n"
-            "    \"\"\"Variational right-hand side dF/dy . Phi into out[NY:] (fixed u, sparse).\"\"\"\n")
-    text += body([(f"j_{i}_{j}", J[i, j]) for i, j in nonzero], mp)
-    text += "    for c in range(ncol):\n"
-    for i in range(ny):
-        terms = [f"j_{i}_{j} * z[{ny} + {j} * ncol + c]" for (r, j) in nonzero if r == i]
-        text += f"        out[{ny} + {i} * ncol + c] = {' + '.join(terms) if terms else '0.0'}\n"
-    parts.append(text + "\n\n")
+    parts.append(_field_jac_apply(J, mp))
     parts.append(function("field_du", "y, u, p, out",
                           [(f"out[{i}, {j}]", B[i, j]) for i in range(ny) for j in range(m)], mp,
                           "dF/du."))
@@ -233,6 +225,30 @@ def kernel_source(d: Derivation, special: Collection[int] = ()) -> str:
     if all(law.kind == "bang" for law in d.laws):
         parts.append(arc_kernel_source(d))
     return _inlined("".join(parts))
+
+
+def _field_jac_apply(J: sp.Matrix, mp: dict) -> str:
+    """``field_jac_apply``: the variational right-hand side dF/dy Phi with the nonzero entries of
+    dF/dy computed once per call (a tape with its column loop, else Python)."""
+    ny = J.rows
+    nonzero = [(i, j) for i in range(ny) for j in range(ny) if J[i, j] != 0]
+    assignments = [(f"j_{i}_{j}", J[i, j]) for i, j in nonzero]
+    rows = [[(j, f"j_{i}_{j}") for (r, j) in nonzero if r == i] for i in range(ny)]
+    args = "y, u, p, z, ncol, out"
+    text = (f"@njit(cache=True)\ndef field_jac_apply({args}):\n"
+            "    \"\"\"Variational right-hand side dF/dy . Phi into out[NY:] (fixed u, sparse).\"\"\"\n")
+    code = tape.tape([(tg, sp.sympify(e).xreplace(mp)) for tg, e in assignments], [a.strip() for a in args.split(",")],
+                     variational=("z", "ncol", "out", ny, rows))
+    if code is not None:
+        return (f"_TAPE_field_jac_apply = {code!r}\n\n\n@intrinsic\ndef _tape_field_jac_apply(typingctx, {args}):\n"
+                f"    return _tape.typed(_TAPE_field_jac_apply, False, {args})\n\n\n"
+                + text + f"    _tape_field_jac_apply({args})\n\n\n")
+    text += body(assignments, mp)
+    text += "    for c in range(ncol):\n"
+    for i in range(ny):
+        terms = [f"j_{i}_{j} * z[{ny} + {j} * ncol + c]" for j, _ in rows[i]]
+        text += f"        out[{ny} + {i} * ncol + c] = {' + '.join(terms) if terms else '0.0'}\n"
+    return text + "\n\n"
 
 
 #: the kernels inlined (numba IR) into the pointer wrappers the integrator calls: one call per

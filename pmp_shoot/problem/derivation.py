@@ -55,6 +55,19 @@ class TerminalCondition:
     label: str
 
 
+def _costate(rhs: sp.Expr) -> sp.Expr:
+    """A costate equation's right-hand side, -dH/dx_k, in the shorter of its expanded and
+    simplified forms -- simplified only where it has no trigonometric or hyperbolic function:
+    sympy's trigsimp of the vehicle's six equations is most of its derivation (0.8 s) and shortens
+    none of them, while rational right-hand sides do shrink (singular_tracking: 13 -> 8)."""
+    e = expand(rhs)
+    if rhs.has(sp.functions.elementary.trigonometric.TrigonometricFunction,
+               sp.functions.elementary.hyperbolic.HyperbolicFunction):
+        return e
+    s = sp.simplify(rhs)
+    return s if sp.count_ops(s) < sp.count_ops(e) else e
+
+
 class Derivation:
     """The Hamiltonian system of a `Problem` and everything derived from it (symbolic)."""
 
@@ -73,7 +86,7 @@ class Derivation:
         #: H without the L1 and norm terms of the cost (the part the switching functions come from)
         self.smooth_hamiltonian = expand(drift - self.smooth_lagrange)
         self.state_equations = tuple(problem.dynamics)
-        self.costate_equations = tuple(sp.simplify(-sp.diff(self.smooth_hamiltonian, xk)) for xk in self.x)
+        self.costate_equations = tuple(_costate(-sp.diff(self.smooth_hamiltonian, xk)) for xk in self.x)
         #: d2H/du2 of the smooth controls where it depends on y (checked along extremals), else None
         self.legendre_hessian: sp.Matrix | None = None
         self.laws = self._control_laws()

@@ -107,16 +107,20 @@ class _Printer:
         raise _Unsupported(type(e).__name__)
 
 
-def tape(assignments: list[tuple[str, sp.Expr]], args: list[str], returns: str | None = None
-         ) -> tuple | None:
+def tape(assignments: list[tuple[str, sp.Expr]], args: list[str], returns: str | None = None,
+         variational: tuple | None = None) -> tuple | None:
     """The tape of ``assignments`` (already in array-element symbols) for a kernel whose
-    arguments are named ``args``; ``returns``: the target that is returned.  None if a formula
-    cannot be expressed or the kernel is small (`MIN_OPS`)."""
+    arguments are named ``args``; ``returns``: the target that is returned.  A target that is a
+    plain name (``j_0_2``) is a local value, read by ``variational`` = (z, ncol, out, ny, rows):
+    argument names and, per row, the (column, local name) pairs of the product (the ``vareq``
+    instruction of `pmp_shoot.flow._tape`; a kernel with it is a tape whatever its size).  None if
+    a formula cannot be expressed or the kernel is small (`MIN_OPS`)."""
     exprs = [sp.sympify(e) for _, e in assignments]
-    if sum(sp.count_ops(e) for e in exprs) < MIN_OPS:
+    if variational is None and sum(sp.count_ops(e) for e in exprs) < MIN_OPS:
         return None
     subs, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     printer = _Printer({name: k for k, name in enumerate(args)})
+    local: dict[str, int] = {}
     try:
         for s, e in subs:
             printer.names[s] = printer.value(e)
@@ -124,9 +128,15 @@ def tape(assignments: list[tuple[str, sp.Expr]], args: list[str], returns: str |
             v = printer.value(e)
             if target == returns:
                 printer.push(("r", v))
+            elif target.isidentifier():
+                local[target] = v
             else:
                 k, index = _element(target, printer.args)
                 printer.push(("s", k, index, v))
     except _Unsupported:
         return None
+    if variational is not None:
+        z, ncol, out, ny, rows = variational
+        printer.push(("vareq", printer.args[z], printer.args[ncol], printer.args[out], ny,
+                      tuple(tuple((j, local[name]) for j, name in row) for row in rows)))
     return tuple(printer.code)
