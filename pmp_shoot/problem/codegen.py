@@ -113,6 +113,8 @@ def function(name: str, args: str, assignments: list[tuple[str, sp.Expr]], mappi
     elif not assignments and not returns:
         return text + "    pass\n\n\n"
     prelude, code = straight_line(name, args, assignments, mapping, returns)
+    if prelude:         # a tape: inlined into its callers (numba compiles no function of its own for it)
+        text = text.replace("@njit(cache=True)\n", '@njit(cache=True, inline="always")\n', 1)
     return prelude + text + code + "\n\n"
 
 
@@ -257,7 +259,9 @@ _INLINED = ("field", "set_controls", "set_controls_special",
             "aug_field", "aug_field_special", "field_jac_apply", "controls_vary", "controls_vary_special", "events",
             "events_grad", "control_bounds", "lagrangian", "switching", "penalty", "arc_field",
             "arc_field_z", "arc_field_zz", "field_jac", "field_du", "control_jacobian", r"control_\d+_\d+",
-            r"control_grad_\d+_\d+")
+            r"control_grad_\d+_\d+", "control_jacobian_special", "add_outer", "add_outer_special",
+            r"regularized_control_\d+", r"regularized_control_grad_\d+", r"penalty_\d+", r"singular_control_\d+",
+            r"singular_control_grad_\d+")
 
 
 def _inlined(source: str) -> str:
@@ -329,7 +333,8 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special
     y = d.y
     out: list[str] = []
     plan = branch_plan(d)
-    reg = {law.index: regularized_law(d, law.index) for law in d.laws if law.kind == "bang"}
+    # the regularized laws of the special controls only (the standard module has no regularized mode)
+    reg = {law.index: regularized_law(d, law.index) for law in d.laws if law.kind == "bang" and law.index in special}
     for i, rows in enumerate(plan):
         for b, (_, value, arc, varies) in enumerate(rows):
             if isinstance(value, (str, float)):
@@ -361,7 +366,7 @@ def _control_laws(d: Derivation, mp: dict, arcs: dict[int, SingularArc], special
     standard = kernel_calls.FIELD_CALLS.format(sfx="") if varies else kernel_calls.FIELD_CALLS_CONSTANT
     out += [standard, kernel_calls.POINTER_WRAPPERS, kernel_calls.POINT.format(sfx="", penalty="", doc="")]
     if special:
-        out += _branch_functions(d, plan, {i: r for i, r in reg.items() if i in special}, arcs, special=True)
+        out += _branch_functions(d, plan, reg, arcs, special=True)
         out += [kernel_calls.FIELD_CALLS.format(sfx="_special"), kernel_calls.SPECIAL_POINTER_WRAPPER,
                 kernel_calls.POINT.format(sfx="_special", penalty=kernel_calls.POINT_PENALTY,
                                           doc=kernel_calls.POINT_PENALTY_DOC)]
@@ -399,9 +404,12 @@ def _branch_functions(d: Derivation, plan: list, reg: dict, arcs: dict[int, Sing
             vary_conds.append(f"mode[{i}] != {MODE_STANDARD}")
         for cond, call in branches:
             text += (f"    if {cond}:\n        if not active:\n            field_du(y, u, p, Bu)\n"
-                     f"            active = True\n        {call}\n"
-                     f"        for r in range(NY):\n            b = Bu[r, {i}]\n            if b != 0.0:\n"
-                     f"                for c in range(NY):\n                    J[r, c] += b * du[c]\n")
+                     f"            active = True\n        {call}\n        add_outer{sfx}(J, Bu, {i}, du)\n")
+    out.append(f"@njit(cache=True)\ndef add_outer{sfx}(J, Bu, i, du):\n"
+               "    \"\"\"J += dF/du_i (x) du (the closed-loop term of a control that varies with y; one\n"
+               "    function for every branch: compiled once).\"\"\"\n"
+               "    for r in range(NY):\n        b = Bu[r, i]\n        if b != 0.0:\n"
+               "            for c in range(NY):\n                J[r, c] += b * du[c]\n\n\n")
     out.append(text + "    return active\n\n\n")
     text = (f"@njit(cache=True)\ndef controls_vary{sfx}(sigma, mode):\n"
             "    \"\"\"True if some control varies with y on the current branch (not bang, not saturated).\"\"\"\n")

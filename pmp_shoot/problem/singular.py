@@ -89,6 +89,17 @@ class SingularArc:
         return sp.sympify(expr).xreplace({self.derivation.u[self.control]: self.control_law})
 
 
+def _simplified(e: sp.Expr) -> sp.Expr:
+    """``e`` simplified -- 0 as soon as its expansion is 0 (the zero coefficients of the lower
+    derivatives of phi are most of the analysis; sympy's simplify of each took seconds for the
+    vehicle), and expanded where simplify's form splits exp(a + b) (`pmp_shoot.problem.algebra`)."""
+    x = expand(e)
+    if x == 0:
+        return x
+    s = sp.simplify(e)
+    return x if s.has(sp.exp) else s
+
+
 def analyze(derivation: Derivation, control: int | str, max_order: int = 4) -> SingularArc:
     """Derive the singular arc of bang control ``control`` (index or name).
 
@@ -118,14 +129,12 @@ def analyze(derivation: Derivation, control: int | str, max_order: int = 4) -> S
     for k in range(1, 2 * max_order + 1):
         ders.append(derivation.lie_derivative(ders[-1], subs))
         raw = sp.diff(ders[-1], ui)
-        coeff = sp.simplify(raw)
-        if coeff.has(sp.exp):       # simplify's form may split exp(a + b) (`pmp_shoot.problem.algebra`)
-            coeff = expand(raw)
+        coeff = _simplified(raw)
         if coeff != 0:
             if k % 2 == 1:
                 raise SingularArcError(f"{names[i]} appears first in the odd derivative {k} of its "
                                        f"switching function (coefficient {coeff})")
-            if sp.simplify(sp.diff(ders[-1], ui, 2)) != 0:
+            if _simplified(sp.diff(ders[-1], ui, 2)) != 0:
                 raise SingularArcError(f"derivative {k} of phi_{names[i]} is not affine in {names[i]}")
             arc = SingularArc(derivation, i, tuple(ders), k // 2, expand(ders[-1].subs(ui, 0)), coeff)
             cache[key] = arc
