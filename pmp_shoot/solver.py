@@ -253,10 +253,13 @@ def solve_from_guess(problem: Problem, guess: Guess, flow: HamiltonianFlow, opti
     best: Extremal | None = None
     best_route: dict | None = None
     record: list[dict] = []
+    first: Extremal | None = None                 # what Newton from the guess reached (the first route)
     for name in routes:
         start = time.perf_counter()
         try:
             ext = _ROUTE_FUNCTIONS[name](flow, guess, options)
+            if name == routes[0] == "newton":
+                first = ext
         except PmpError as exc:
             record.append(route_record(name, None, time.perf_counter() - start, str(exc)))
             if log:
@@ -282,7 +285,48 @@ def solve_from_guess(problem: Problem, guess: Guess, flow: HamiltonianFlow, opti
     best.extra["route"] = best_route["route"]
     best.extra["routes"] = record
     best.solve_seconds = sum(r["seconds"] for r in record)
+    left = left_guess(first, best) if first is not None and first is not best else None
+    if left is not None:
+        best.extra["left_guess"] = left
+        if log:
+            log(left_guess_text(left))
     return best
+
+
+#: Newton from the guess "stalled on an extremal" when it stopped within this factor of its tolerance
+NEAR_EXTREMAL = 1e4
+
+
+def _point(ext: Extremal) -> dict[str, Any]:
+    return {"costate0": [float(v) for v in ext.costate0], "tf": float(ext.tf), "cost": float(ext.cost),
+            "residual_norm": float(ext.residual_norm)}
+
+
+def left_guess(first: Extremal, returned: Extremal) -> dict | None:
+    """When Newton from the guess (the first route) stopped near an extremal (|S| within
+    `NEAR_EXTREMAL` times its tolerance) and the route kept returned a different one (lambda(0) or
+    t_f apart by more than 1e-6 relative): both, so that the change of answer is said (issue 20)."""
+    tol = first.extra.get("tolerance", {}).get("tolerance")
+    if first.converged or not returned.converged or tol is None or not first.residual_norm <= NEAR_EXTREMAL * tol:
+        return None
+    a, b = np.asarray(first.costate0, float), np.asarray(returned.costate0, float)
+    scale = max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(b))))
+    if np.max(np.abs(a - b)) <= 1e-6 * scale and abs(first.tf - returned.tf) <= 1e-6 * max(1.0, abs(returned.tf)):
+        return None
+    return {"route": returned.extra.get("route"), "guess_newton": _point(first), "returned": _point(returned)}
+
+
+def left_guess_text(left: Mapping[str, Any]) -> str:
+    """One line saying that the route kept left the extremal the guess leads to."""
+    g, r = left["guess_newton"], left["returned"]
+
+    def vec(v: Sequence[float]) -> str:
+        return "[" + ", ".join(f"{x:.8g}" for x in v) + "]"
+
+    return (f"note: route {left['route']} returned another extremal than the one the guess leads to: Newton from "
+            f"the guess stopped at |S| = {g['residual_norm']:.2e} near cost {g['cost']:.10g}, t_f = {g['tf']:.10g}, "
+            f"lambda(0) = {vec(g['costate0'])}; returned: cost {r['cost']:.10g}, t_f = {r['tf']:.10g}, "
+            f"lambda(0) = {vec(r['costate0'])}")
 
 
 # ---------------------------------------------------------------------------------------------

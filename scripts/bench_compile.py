@@ -12,6 +12,8 @@ the current directory (``new``) and, with ``--old DIR``, on another checkout (``
 - with the integrator compiled: a new 2-state model solved cold (a structure never compiled), then
   warm (the same command again); a renamed copy of it; the same model with a literal initial value
   edited;
+- the first ``verify`` ever (the bang-bang double integrator: the integrator's arc sweep is compiled
+  then, once per installation), against its warm run;
 - the vehicle: its first ``pmp-shoot solve`` in a fresh problem cache, warm; then its first
   ``verify`` and ``solve --singular u3 --inertia 0.12 --eps-min 1e-3`` (the regularization homotopy
   from the shipped member, stopped early: its compile is what is measured) after that solve, each
@@ -91,6 +93,14 @@ def measure(tree: str | None, work: Path, vehicle: bool) -> dict[str, float]:
     out["renamed_copy"] = run(tree, [*solve, str(model("spring_c"))], env)[0]
     out["edited_initial_value"] = run(tree, [*solve, str(model("spring_b", "-2.0"))], env)[0]
     if vehicle:
+        # the integrator's arc sweep (verify of a bang-bang extremal) is compiled once per
+        # installation too, on the first verify ever: paid here on another problem, measured apart
+        di = work / "di.json"
+        run(tree, ["solve", "--quiet", "--model", "double_integrator", "--json", str(di)], env)
+        out["first_verify_ever"] = run(tree, ["verify", "--quiet", "--model", "double_integrator",
+                                              "--extremal", str(di)], env)[0]
+        out["first_verify_ever_warm"] = best(tree, ["verify", "--quiet", "--model", "double_integrator",
+                                                    "--extremal", str(di)], env)
         env["PMP_SHOOT_CACHE"] = str(work / "cache3")
         out["vehicle_solve_cold"] = run(tree, ["solve", "--quiet"], env)[0]
         out["vehicle_solve_warm"] = best(tree, ["solve", "--quiet"], env)

@@ -9,6 +9,7 @@ from typing import TextIO
 
 from ..analysis.branches import identify, signature_text
 from ..io import remove_stale, shipped
+from ..solver import left_guess_text
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 
 
@@ -68,6 +69,9 @@ def print_extremal(ext, out: TextIO | None = None) -> None:
         print(f"refinement: {ref['method']}: {ref['reason']}"
               + (f", condition number {ref['condition_number']:.1e}" if ref.get("converged") else ""), file=out)
     print_branch(ext, out)
+    left = ext.extra.get("left_guess")
+    if left:
+        print(left_guess_text(left), file=out)
     compile_s = ext.extra.get("compile_seconds")
     print(f"method: {ext.method} shooting ({ext.nodes} segment{'s' if ext.nodes > 1 else ''}), "
           f"{ext.iterations} iterations, {ext.solve_seconds * 1e3:.1f} ms"

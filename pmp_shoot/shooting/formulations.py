@@ -78,6 +78,18 @@ class Formulation:
     def costate0(self, z: np.ndarray) -> np.ndarray:
         return self.initial_point(z)[self.flow.n:]
 
+    def residual_scale(self, z: np.ndarray) -> float:
+        """The magnitude of the states and costates the residual is made of: the largest |y| at
+        t = 0 and at the nodes, and of the fixed final values, at least 1 -- the scale of the
+        relative convergence test (`pmp_shoot.shooting.newton.NewtonOptions.scale`)."""
+        z = np.asarray(z, float)
+        lay = self.layout
+        c = lay.n + lay.times + lay.multipliers
+        xf = np.asarray(self.flow.xf, float)
+        parts = [np.abs(self.initial_point(z)), np.abs(z[c:c + lay.nodes * lay.ny]), np.abs(xf[np.isfinite(xf)])]
+        m = max((float(np.max(v)) for v in parts if v.size), default=1.0)
+        return m if np.isfinite(m) and m > 1.0 else 1.0
+
     def nu(self, z: np.ndarray) -> np.ndarray:
         return np.asarray(z, float)[self.layout.nu_slice]
 

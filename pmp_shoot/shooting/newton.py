@@ -15,7 +15,10 @@ defined.  One algorithm, with its globalization chosen by `NewtonOptions`:
 When the chosen method stops without converging and ``fallback`` is set, a least-squares
 trust-region solve (Levenberg-Marquardt for square systems, trf otherwise) continues from the
 best point.  Then up to ``polish`` plain Newton (Gauss-Newton) steps are kept while they reduce
-|S|.  Non-convergence is a reported result (`NewtonReport`: reason and the history of |S|),
+|S| (to the rounding floor).  With ``scale`` the test is relative: |S| <= tol scale(z), the scale
+being the magnitude of the quantities the residual is made of (the shooting formulations pass
+the largest state or costate at the nodes, `Formulation.residual_scale`); the report says the
+tolerance used.  Non-convergence is a reported result (`NewtonReport`: reason and the history of |S|),
 never an exception.  ``sparse`` solves the Newton steps with a sparse LU (large multiple-shooting
 systems).
 """
@@ -58,6 +61,19 @@ class NewtonOptions:
     norm: Callable[[np.ndarray, np.ndarray], float] | None = None
     accept: Callable[[np.ndarray], bool] | None = None
     sparse: bool = False
+    scale: Callable[[np.ndarray], float] | None = None
+
+    def tolerance(self, z: np.ndarray) -> float:
+        """The residual tolerance at z: ``tol`` times the problem's scale there (``scale(z)``, at
+        least 1: the magnitude of the states and costates the residual is made of, so that its
+        rounding floor stays below the test), or ``tol`` itself without ``scale``."""
+        if self.scale is None:
+            return self.tol
+        try:
+            s = float(self.scale(z))
+        except (ArithmeticError, ValueError, ShootingError):
+            s = 1.0
+        return self.tol * (s if math.isfinite(s) and s > 1.0 else 1.0)
 
     def __post_init__(self) -> None:
         if self.globalization not in GLOBALIZATIONS:
@@ -81,6 +97,8 @@ class NewtonReport(Result):
     seconds: float = 0.0
     method: str = ""
     gradient_norm: float = float("nan")
+    tolerance: float = float("nan")
+    scale: float = 1.0
 
 
 class _Counted:
@@ -150,7 +168,7 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
     iterations = 0
     why = ""
     method = opt.globalization
-    if best > opt.tol:
+    if best > opt.tolerance(z):
         if opt.globalization == "trust-region":
             z, it, why = _least_squares(f, z, opt, opt.trust_method)
             iterations += it
@@ -160,7 +178,7 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
         zb, vb = z, f.merit(z)
         if vb < best:
             best_z, best = zb.copy(), vb
-        if best > opt.tol and opt.fallback:
+        if best > opt.tolerance(best_z) and opt.fallback:
             method += " + least-squares"
             z, it, why2 = _least_squares(f, best_z, opt, "lm" if m == nz else "trf")
             iterations += it
@@ -171,7 +189,7 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
     # polish: plain Newton steps kept while they reduce the merit
     z = best_z
     for _ in range(opt.polish):
-        if best <= 1e-13 * max(1.0, opt.tol / RESIDUAL_TOL) and m == nz:
+        if best <= 1e-13 * max(1.0, opt.tolerance(z) / RESIDUAL_TOL) and m == nz:
             break
         try:
             r, J = f(z)
@@ -196,17 +214,22 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
         grad = float(np.linalg.norm(J.T @ r))
     except (ShootingError, ValueError, np.linalg.LinAlgError):
         pass
-    converged = best <= opt.tol
+    tol = opt.tolerance(z)
+    scaled = f" = {opt.tol:.0e} x scale {tol / opt.tol:.3g}" if tol > opt.tol else ""
+    converged = best <= tol
     if converged:
-        reason = f"converged: |S| = {best:.2e} <= {opt.tol:.0e}"
+        reason = f"converged: |S| = {best:.2e} <= {tol:.2g}{scaled}" if scaled else \
+            f"converged: |S| = {best:.2e} <= {opt.tol:.0e}"
     elif m > nz:
         reason = (f"least-squares floor |S| = {best:.3e} ({m} equations > {nz} unknowns; "
                   f"{why or 'stopped'})")
     else:
-        reason = f"not converged: |S| = {best:.2e} > {opt.tol:.0e} ({why or 'no progress'})"
+        reason = f"not converged: |S| = {best:.2e} > {tol:.2g}{scaled} ({why or 'no progress'})" if scaled else \
+            f"not converged: |S| = {best:.2e} > {opt.tol:.0e} ({why or 'no progress'})"
     return NewtonReport(converged=converged, reason=reason, z=z, residual_norm=best, history=f.history,
                         iterations=iterations, evaluations=f.evaluations, condition_number=cond,
-                        seconds=time.perf_counter() - start, method=method, gradient_norm=grad)
+                        seconds=time.perf_counter() - start, method=method, gradient_norm=grad, tolerance=tol,
+                        scale=tol / opt.tol)
 
 
 def _newton_steps(f: _Counted, z: np.ndarray, opt: NewtonOptions) -> tuple[np.ndarray, int, str]:
@@ -215,7 +238,7 @@ def _newton_steps(f: _Counted, z: np.ndarray, opt: NewtonOptions) -> tuple[np.nd
     nr = f.measure(z, r)
     prev = math.inf
     for k in range(opt.max_iter):
-        if nr <= opt.tol:
+        if nr <= opt.tolerance(z):
             return z, k, ""
         if opt.globalization == "none" and k >= 2 and nr > opt.contraction * prev:
             return z, k, f"Newton not contracting (|S| = {nr:.1e})"
@@ -243,7 +266,7 @@ def _newton_steps(f: _Counted, z: np.ndarray, opt: NewtonOptions) -> tuple[np.nd
             return z, k + 1, f"no decrease of |S| along the Newton direction (|S| = {nr:.1e})"
         prev = nr
         z, r, J, nr = trial, rt, Jt, vt
-    return z, opt.max_iter, "" if nr <= opt.tol else f"iteration limit ({opt.max_iter})"
+    return z, opt.max_iter, "" if nr <= opt.tolerance(z) else f"iteration limit ({opt.max_iter})"
 
 
 def _least_squares(f: _Counted, z: np.ndarray, opt: NewtonOptions, method: str) -> tuple[np.ndarray, int, str]:

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -31,6 +32,12 @@ from .newton import RESIDUAL_TOL, NewtonOptions, NewtonReport, newton
 SHOOTING = NewtonOptions(tol=RESIDUAL_TOL, globalization="trust-region", trust_method="dogbox", max_nfev=300, polish=6)
 #: Newton options of switching-time shooting (well conditioned: damped Newton)
 SWITCHING_TIMES = NewtonOptions(tol=1e-11, globalization="line-search", max_iter=30, polish=0)
+
+
+def scaled(options: NewtonOptions, shoot: Formulation) -> NewtonOptions:
+    """``options`` with the relative convergence test of ``shoot`` (its `residual_scale`) unless
+    they carry a scale of their own."""
+    return options if options.scale is not None else dataclasses.replace(options, scale=shoot.residual_scale)
 
 
 def extremal_of(shoot: Formulation, z: np.ndarray, report: NewtonReport, *, method: str, attempts=None,
@@ -57,6 +64,9 @@ def extremal_of(shoot: Formulation, z: np.ndarray, report: NewtonReport, *, meth
                   "(the stationary control is not the maximizer)")
     tf = float(segments[-1].t1)
     extra: dict[str, Any] = {"continuity_defect": nc["continuity_defect"]}
+    if np.isfinite(report.tolerance):       # the convergence test used: |S| <= tol x scale = tolerance
+        extra["tolerance"] = {"tol": float(report.tolerance / report.scale), "scale": float(report.scale),
+                              "tolerance": float(report.tolerance)}
     if isinstance(shoot, MultipleShooting) and shoot.nodes > 1:
         extra["node_fractions"] = [float(v) for v in shoot.fractions]
         extra["node_values"] = [[float(x) for x in v] for v in shoot.node_values(z)]
@@ -85,7 +95,7 @@ def extremal_of(shoot: Formulation, z: np.ndarray, report: NewtonReport, *, meth
 def solve_formulation(shoot: Formulation, z0: np.ndarray, options: NewtonOptions, *, method: str,
                       attempts=None) -> tuple[Extremal, NewtonReport]:
     """Newton on ``shoot`` from z0; the Extremal of the point reached and the report."""
-    report = newton(lambda z: shoot(z, jacobian=True), z0, options)
+    report = newton(lambda z: shoot(z, jacobian=True), z0, scaled(options, shoot))
     return extremal_of(shoot, report.z, report, method=method, attempts=attempts), report
 
 
@@ -114,7 +124,7 @@ def shoot(flow: HamiltonianFlow, costate0: Sequence[float], tf: float | None, *,
             attempts.append((N, NewtonReport(converged=False, reason=str(exc), z=np.empty(0),
                                              residual_norm=np.inf), sh))
             continue
-        report = newton(lambda z, sh=sh: sh(z, jacobian=True), z0, options)
+        report = newton(lambda z, sh=sh: sh(z, jacobian=True), z0, scaled(options, sh))
         attempts.append((N, report, sh))
         if report.converged:
             break
