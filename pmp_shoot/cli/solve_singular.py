@@ -22,7 +22,7 @@ from ..singular.pipeline import SingularSolution
 from ..singular.records import read_member
 from ..singular.regularization import control_index
 from ..solver import EPS_MIN, regularize_member, regularize_transcription
-from .exits import EXIT_NOT_CONVERGED, EXIT_OK
+from .exits import EXIT_FAILED, EXIT_NOT_CONVERGED, EXIT_OK
 from .options import positive_float, problem_values, solve_options
 
 
@@ -82,6 +82,8 @@ def report(sol: SingularSolution, args: argparse.Namespace, problem) -> int:
         from ..plots.singular import plot_member  # the plots layer (matplotlib) only when a figure is asked
 
         plot_member(problem, sol.members[-1], args.plot)
+    if not sol.converged and getattr(sol, "limit", ""):
+        return EXIT_FAILED                  # a limit met during the run: the members so far are written
     return EXIT_OK if sol.converged else EXIT_NOT_CONVERGED
 
 

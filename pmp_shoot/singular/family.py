@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..flow.flow import HamiltonianFlow
+from ..shooting.formulations import MAX_SEGMENTS
 from ..shooting.newton import NewtonOptions
 from .members import MemberOptions, flags, measure_member, sweep_record
 from .regularization import (
@@ -72,6 +73,8 @@ class RegularizedFamily:
         self.lookahead = float(lookahead)
         self.newton = NewtonOptions(tol=tol, sparse=True, max_halvings=8)
         self._flows: dict[float, HamiltonianFlow] = {}
+        #: the first eps at which the nodes wanted exceeded MAX_SEGMENTS (then capped), else None
+        self.capped: float | None = None
 
     @property
     def eps_family(self) -> bool:
@@ -122,10 +125,16 @@ class RegularizedFamily:
     def adapt(self, value: float, shoot: RegularizedShooting, z: np.ndarray
               ) -> tuple[RegularizedShooting, np.ndarray] | None:
         """The same point on nodes gathered on the interior arcs; for the eps homotopy with more
-        nodes when `nodes_for` asks for 15 % more (None: nothing to change)."""
+        nodes when `nodes_for` asks for 15 % more, at most MAX_SEGMENTS (the first eps where more
+        were wanted is kept in ``capped``: the homotopy goes on with the cap and, if it then stops,
+        says that a limit was met); None: nothing to change."""
         count = shoot.nodes
         if self.eps_family:
             want = int(self.nodes_for(float(value) * self.lookahead))
+            if want > MAX_SEGMENTS:             # a limit of the dense multiple shooting: met as a result
+                if self.capped is None:
+                    self.capped = float(value)
+                want = MAX_SEGMENTS
             if want <= GROWTH * count:
                 return None
             count = want

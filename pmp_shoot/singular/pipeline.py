@@ -38,6 +38,7 @@ from ..flow.flow import HamiltonianFlow
 from ..io import JsonlStore
 from ..results import Result
 from ..shooting.arcspec import specs_from_structure
+from ..shooting.formulations import MAX_SEGMENTS
 from ..shooting.solve import extremal_of
 from ..solution.structure import Structure
 from .bangsingular import BangSingularShooting, solve_structure
@@ -72,6 +73,7 @@ class Homotopy:
     shoot: RegularizedShooting | None
     z: np.ndarray | None
     failed: str = ""
+    limit: str = ""
 
 
 def _quiet(_: str) -> None:
@@ -106,7 +108,11 @@ def eps_homotopy(family: RegularizedFamily, shoot: RegularizedShooting, z: np.nd
         last = pts[-1] if pts else None
         if last is None or not abs(last.value / b - 1.0) <= 1e-9 or not bool(last.record.get("converged", True)):
             why = getattr(res, "reason", "") or getattr(res, "status", "no point")
-            return Homotopy(members, shoot, z, f"the eps continuation stopped before eps = {b:.3g}: {why}")
+            limit = "" if family.capped is None else (
+                f"the shooting segments were capped at {MAX_SEGMENTS} from eps = {family.capped:.3g} on (the "
+                "nodes the regularized arcs need grow like eps^(-1/(2q)))")
+            return Homotopy(members, shoot, z, f"the eps continuation stopped before eps = {b:.3g}: {why}"
+                            + (f"; {limit}" if limit else ""), limit)
         shoot, z = last.shoot, np.asarray(last.z, float)
         rec = dict(last.record)
         # the nodes for the next quarter decade (the engine adapts on its way, not at the landing)
@@ -175,7 +181,7 @@ def start_from_transcription(flow: HamiltonianFlow, control: int, tr: Any, struc
     node values the transcription's states and costate estimates, lambda(0) and t_f its own."""
     fl = flow.with_eps(eps)
     exponent = stiffness_exponent(fl, control)
-    count = nodes or default_nodes(eps, exponent=exponent)
+    count = min(nodes or default_nodes(eps, exponent=exponent), MAX_SEGMENTS)
     s = np.linspace(0.0, 1.0, 4001)
     dens = np.ones_like(s)
     for a in structure.controls[control].singular_arcs:
@@ -226,6 +232,8 @@ class SingularSolution(Result):
     bang_singular: dict | None = None
     start: dict = field(default_factory=dict)
     stopped: str = ""
+    #: the limit met when the homotopy stopped (the segment cap), else empty: the CLI exits 3
+    limit: str = ""
     routes: list[dict] = field(default_factory=list)   # the routes tried (`pmp_shoot.results.route_record`)
     members: list[dict] = field(default_factory=list, metadata={"json": False})
     extremal: Any = field(default=None, metadata={"json": False})
@@ -269,10 +277,9 @@ def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: Regularized
     say = log or _quiet
     i = control_index(flow.problem, control)
     eps0 = shoot.eps
-    if not eps_min < eps0:
-        raise InputError(f"the smallest eps ({eps_min:g}) must be < the start's eps = {eps0:g}")
     family = RegularizedFamily(shoot.flow, i, "eps", fractions=shoot.fractions, options=options, tol=tol, nodes=nodes)
-    eps_all = eps_sequence(eps0, eps_min, per_decade)
+    # eps_min honoured: a start already at or below it is the only member (no homotopy)
+    eps_all = eps_sequence(eps0, eps_min, per_decade) if eps_min < eps0 else [eps0]
     store = JsonlStore(jsonl) if jsonl else None
     done: list[dict] = []
     solve_start = True
@@ -301,8 +308,10 @@ def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: Regularized
         candidate, ext = bang_singular_candidate(sh_last, z_last, limit=limit)
     ok = not hom.failed
     tf_limit = ex.get("limit") if ex.get("quantity", "tf") == "tf" else final["tf"]
+    capped = "" if hom.failed or family.capped is None else (
+        f"; the shooting segments were capped at {MAX_SEGMENTS} from eps = {family.capped:.3g} on")
     reason = (f"{len(members)} regularized extremals, smallest eps = {final['eps']:.2e}"
-              + (f"; stopped: {hom.failed}" if hom.failed else ""))
+              + (f"; stopped: {hom.failed}" if hom.failed else "") + capped)
     return SingularSolution(
         converged=ok, reason=("converged: " if ok else "not converged: ") + reason, model=flow.problem.name,
         parameters=final["parameters"], control=flow.problem.control_names[i], tf=final["tf"], tf_limit=tf_limit,
@@ -313,7 +322,7 @@ def solve_singular(flow: HamiltonianFlow, control: int | str, shoot: Regularized
         singular_checks=final["singular_checks"], hamiltonian_drift=final["hamiltonian_drift"],
         terminal_error=final["terminal_error"], sequence=summary["sequence"], extrapolation=ex,
         node_fractions=final["node_fractions"], node_values=final["node_values"], eps=final["eps"],
-        structure=st.to_dict(), bang_singular=candidate, start=dict(start or {}), stopped=hom.failed,
+        structure=st.to_dict(), bang_singular=candidate, start=dict(start or {}), stopped=hom.failed, limit=hom.limit,
         members=members, extremal=ext)
 
 
@@ -348,7 +357,8 @@ def singular_from_transcription(problem, values: Mapping[str, float] | None = No
                          f"(structure {st.signature_text()})")
     e0 = float(eps) if eps is not None else choose_eps(flow, i, tr, st)
     if not eps_min < e0:
-        eps_min = e0 / 100.0
+        say(f"the smallest eps asked ({eps_min:.3g}) is not below the start's eps = {e0:.3g} chosen from the "
+            "transcription: the regularized start is the only member")
     sh, z = start_from_transcription(flow, i, tr, st, e0)
     say(f"regularized start at eps = {e0:.3g} ({sh.nodes} nodes) from the transcription's "
         f"{len(st.controls[i].singular_arcs)} singular arcs of {problem.control_names[i]}")
