@@ -68,6 +68,7 @@ from .io import shipped, shipped_guess, shipped_member
 from .problem.statement import Problem
 from .results import Result, route_record
 from .shooting.assembly import ArcMode
+from .shooting.explore import cheapest
 from .shooting.formulations import Segment, segment_count
 from .shooting.newton import RESIDUAL_TOL, NewtonOptions
 from .shooting.solve import refine_structure, shoot, solve_guess
@@ -586,6 +587,7 @@ def _route(problem: Problem, start: Guess | None = None, *, options: SolveOption
     kept = next((r for r in routes if r["kept"]), None)
     if kept is not None:
         ext.extra["route"] = kept["route"]
+    ext = cheapest(fl, ext, "the transcription's", tol=opts.tol, log=log)   # others met listed, the cheapest kept
     return _of(ext, "transcription", routes, warm_start=ws)
 
 

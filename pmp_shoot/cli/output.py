@@ -9,6 +9,7 @@ from typing import TextIO
 
 from ..analysis.branches import identify, signature_text
 from ..io import remove_stale, shipped
+from ..shooting.explore import extremals_text
 from ..solver import left_guess_text
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 
@@ -69,6 +70,9 @@ def print_extremal(ext, out: TextIO | None = None) -> None:
         print(f"refinement: {ref['method']}: {ref['reason']}"
               + (f", condition number {ref['condition_number']:.1e}" if ref.get("converged") else ""), file=out)
     print_branch(ext, out)
+    met = ext.extra.get("extremals_met")
+    if met and len(met) > 1:
+        print(extremals_text(met), file=out)
     left = ext.extra.get("left_guess")
     if left:
         print(left_guess_text(left), file=out)

@@ -205,4 +205,5 @@ def report_transcription(out: Outcome, args: argparse.Namespace, flow: Hamiltoni
     print(summary_line(tr, ws.structure))
     routes = "; ".join(f"{r['route']}: {'converged' if r['converged'] else 'failed'}" for r in ws.routes)
     print(f"warm start from the transcription on N = {tr.grid} (t_f = {tr.tf:.8f}): {routes or 'no route'}")
-    return report(ws.extremal, args, flow if ws.extremal.arcs else None)
+    ext = out.solution              # the warm start's extremal, or a cheaper one met around it
+    return report(ext, args, flow if ext.arcs else None)
