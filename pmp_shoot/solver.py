@@ -68,9 +68,9 @@ from .io import shipped, shipped_guess, shipped_member
 from .problem.statement import Problem
 from .results import Result, route_record
 from .shooting.assembly import ArcMode
-from .shooting.explore import cheapest
+from .shooting.explore import cheapest, left_guess, left_guess_text
 from .shooting.formulations import Segment, segment_count
-from .shooting.newton import RESIDUAL_TOL, NewtonOptions
+from .shooting.newton import MAX_TOL, RESIDUAL_TOL, NewtonOptions
 from .shooting.solve import refine_structure, shoot, solve_guess
 from .singular.pipeline import EPS_MIN, SINGULAR_GRID, SingularSolution
 from .solution.extremal import Extremal, Status
@@ -124,6 +124,9 @@ class SolveOptions:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a finite number > 0, got {v!r}")
+        if self.tol > MAX_TOL:
+            raise InputError(f"tol must lie in (0, {MAX_TOL:.0e}] (a larger residual is not an extremal), "
+                             f"got {self.tol!r}")
         for name in ("grid", "coarse_grid", "singular_grid"):
             v = getattr(self, name)
             if v is None and name == "coarse_grid":
@@ -292,42 +295,6 @@ def solve_from_guess(problem: Problem, guess: Guess, flow: HamiltonianFlow, opti
         if log:
             log(left_guess_text(left))
     return best
-
-
-#: Newton from the guess "stalled on an extremal" when it stopped within this factor of its tolerance
-NEAR_EXTREMAL = 1e4
-
-
-def _point(ext: Extremal) -> dict[str, Any]:
-    return {"costate0": [float(v) for v in ext.costate0], "tf": float(ext.tf), "cost": float(ext.cost),
-            "residual_norm": float(ext.residual_norm)}
-
-
-def left_guess(first: Extremal, returned: Extremal) -> dict | None:
-    """When Newton from the guess (the first route) stopped near an extremal (|S| within
-    `NEAR_EXTREMAL` times its tolerance) and the route kept returned a different one (lambda(0) or
-    t_f apart by more than 1e-6 relative): both, so that the change of answer is said (issue 20)."""
-    tol = first.extra.get("tolerance", {}).get("tolerance")
-    if first.converged or not returned.converged or tol is None or not first.residual_norm <= NEAR_EXTREMAL * tol:
-        return None
-    a, b = np.asarray(first.costate0, float), np.asarray(returned.costate0, float)
-    scale = max(1.0, float(np.max(np.abs(a))), float(np.max(np.abs(b))))
-    if np.max(np.abs(a - b)) <= 1e-6 * scale and abs(first.tf - returned.tf) <= 1e-6 * max(1.0, abs(returned.tf)):
-        return None
-    return {"route": returned.extra.get("route"), "guess_newton": _point(first), "returned": _point(returned)}
-
-
-def left_guess_text(left: Mapping[str, Any]) -> str:
-    """One line saying that the route kept left the extremal the guess leads to."""
-    g, r = left["guess_newton"], left["returned"]
-
-    def vec(v: Sequence[float]) -> str:
-        return "[" + ", ".join(f"{x:.8g}" for x in v) + "]"
-
-    return (f"note: route {left['route']} returned another extremal than the one the guess leads to: Newton from "
-            f"the guess stopped at |S| = {g['residual_norm']:.2e} near cost {g['cost']:.10g}, t_f = {g['tf']:.10g}, "
-            f"lambda(0) = {vec(g['costate0'])}; returned: cost {r['cost']:.10g}, t_f = {r['tf']:.10g}, "
-            f"lambda(0) = {vec(r['costate0'])}")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -973,3 +973,15 @@ def test_a_truncated_numba_cache_file_is_recompiled(suffix, seeded_cache, tmp_pa
 def test_a_guess_from_a_newer_pmp_shoot_is_refused(tmp_path, capsys):
     g = write(tmp_path / "g.json", json.dumps({"schema": "pmp_shoot.extremal/99", "costate0": [1.0, 1.0], "tf": 2.0}))
     refused(capsys, ["solve", "--model", "double_integrator", "--guess", g], "newer pmp_shoot")
+
+
+@pytest.mark.parametrize("grid, message", [
+    ("I=-1:-0.5:3", "no cell is inside the problem (e.g. inertia I must be > 0"),
+    ("b3=-0.5,-0.2", "no cell is inside the problem"),
+])
+def test_an_atlas_with_no_cell_inside_the_problem_is_refused_before_computing(grid, message, tmp_path, capsys,
+                                                                             no_compute):
+    """As --param I=-1 is refused, so is a grid that has no admissible cell (it used to be computed,
+    every cell failing); a grid with some inadmissible cells maps them as failed cells."""
+    refused(capsys, ["atlas", "--grid", grid, "--out", str(tmp_path / "run")], message)
+    assert not (tmp_path / "run").exists()

@@ -17,8 +17,8 @@ import pytest
 
 from pmp_shoot import solve
 from pmp_shoot.models.double_integrator_energy import PROBLEM as DI
+from pmp_shoot.shooting.explore import left_guess, left_guess_text
 from pmp_shoot.shooting.newton import RESIDUAL_TOL, NewtonOptions, newton
-from pmp_shoot.solver import left_guess, left_guess_text
 
 
 @pytest.mark.parametrize("a", [-1e6, -3e4])
@@ -91,3 +91,13 @@ def test_no_word_when_the_guess_newton_was_far_or_the_same():
     assert left_guess(_stub(False, [3.0, 1.0], 1.0, 9.0, 1e-2), _stub(True, [12.0, 6.0], 1.0, 6.0, 1e-13)) is None
     left = left_guess(near, _stub(True, [24.0, 12.0], 1.0, 24.0, 1e-13))
     assert left is not None and "cost 24" in left_guess_text({**left, "route": "multistart"})
+
+
+def test_a_tolerance_too_large_to_mean_anything_is_refused():
+    """solve(DI, g, tol=1e10) used to return converged=True at the guess itself."""
+    from pmp_shoot.errors import InputError
+    from pmp_shoot.shooting.newton import MAX_TOL
+
+    with pytest.raises(InputError, match="tol must lie in"):
+        solve(DI, {"costate0": [1.0, 1.0], "tf": 1.0}, tol=1e10)
+    assert solve(DI, {"costate0": [11.0, 5.0], "tf": 1.0}, tol=MAX_TOL).converged

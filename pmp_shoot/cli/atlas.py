@@ -237,6 +237,14 @@ def _atlas(args: argparse.Namespace) -> tuple[Problem, Atlas]:
     if clash:
         raise InputError(f"{', '.join(sorted(clash))} is a --grid parameter: do not also fix it")
     fixed = {k: v for k, v in values.items() if k in given}
+    outside = []                         # cells outside the problem's conditions fail as cells of the map,
+    for c in grid.cells():               # but a grid with no admissible cell is refused before any work
+        try:
+            problem.check_values({**values, **{problem.canonical(k): v for k, v in c.parameters.items()}})
+        except PmpError as exc:
+            outside.append(str(exc))
+    if outside and len(outside) == grid.size:
+        raise InputError(f"--grid: no cell is inside the problem (e.g. {outside[0]})")
     if args.explore < 0:
         raise InputError(f"--explore must be >= 0, got {args.explore}")
     if args.retries < 0:

@@ -14,6 +14,7 @@ from ..io import check_distinct, check_output
 from ..models import DEFAULT as DEFAULT_MODEL
 from ..models import load_problem
 from ..problem import Problem
+from ..shooting.newton import MAX_TOL
 from ..solver import SolveOptions
 
 
@@ -53,9 +54,14 @@ def positive_int(text: str) -> int:
 MAX_SEGMENTS = 200
 
 
+def _short(x: float) -> str:
+    """1e-3, not 0.001 or 1e-03."""
+    return f"{x:.0e}".replace("e-0", "e-").replace("e+0", "e")
+
+
 def tolerance(text: str) -> float:
-    """argparse type: a residual tolerance in (0, 1e-3]."""
-    return number(text, lambda v: 0 < v <= 1e-3, "a residual tolerance must lie in (0, 1e-3]")
+    """argparse type: a residual tolerance in (0, MAX_TOL]."""
+    return number(text, lambda v: 0 < v <= MAX_TOL, f"a residual tolerance must lie in (0, {_short(MAX_TOL)}]")
 
 
 def capped_int(text: str, cap: int, what: str) -> int:

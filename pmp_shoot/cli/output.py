@@ -9,8 +9,7 @@ from typing import TextIO
 
 from ..analysis.branches import identify, signature_text
 from ..io import remove_stale, shipped
-from ..shooting.explore import extremals_text
-from ..solver import left_guess_text
+from ..shooting.explore import extremals_text, left_guess_text
 from .exits import EXIT_NOT_CONVERGED, EXIT_OK
 
 

@@ -1,4 +1,5 @@
-"""Other extremals around the one a no-guess solve found: the cheapest kept, all of them listed.
+"""Which extremal: the others around the one a no-guess solve found (the cheapest kept, all of
+them listed), and the word said when a route leaves the extremal its guess leads to.
 
 A transcription from generic starts lands on one KKT point, and the shooting that follows refines
 it to one extremal; a nonconvex problem has others, some cheaper (pumping a pendulum to an energy
@@ -17,10 +18,10 @@ one (no singular or boundary arc, which simple event-driven shooting cannot hold
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
-from scipy.stats import qmc
 
 from ..errors import PmpError
 from ..flow.flow import HamiltonianFlow
@@ -55,6 +56,8 @@ def explore(flow: HamiltonianFlow, found: Extremal, *, starts: int = EXPLORE_STA
             tol: float | None = None, nodes: int = 3) -> list[tuple[str, Extremal]]:
     """The distinct converged extremals met from the costate starts around ``found`` (module
     docstring), each with the start it came from; ``found`` itself is not among them."""
+    from scipy.stats import qmc  # heavy import (scipy.stats): only when a problem is explored
+
     lam = np.asarray(found.costate0, float)
     radius = 2.0 * max(1.0, float(np.max(np.abs(lam))))
     points = qmc.Sobol(d=lam.size, scramble=True, seed=seed).random(starts) * 2.0 - 1.0
@@ -108,3 +111,37 @@ def extremals_text(entries: list[dict]) -> str:
     parts = [f"cost {e['cost']:.10g} (lambda(0) = [" + ", ".join(f"{v:.6g}" for v in e["costate0"]) + "]"
              + (", kept" if e["kept"] else "") + ")" for e in entries]
     return f"extremals met ({len(entries)}): " + "; ".join(parts)
+
+
+#: Newton from the guess "stalled on an extremal" when it stopped within this factor of its tolerance
+NEAR_EXTREMAL = 1e4
+
+
+def _point(ext: Extremal) -> dict[str, Any]:
+    return {"costate0": [float(v) for v in ext.costate0], "tf": float(ext.tf), "cost": float(ext.cost),
+            "residual_norm": float(ext.residual_norm)}
+
+
+def left_guess(first: Extremal, returned: Extremal) -> dict | None:
+    """When Newton from the guess (the first route) stopped near an extremal (|S| within
+    `NEAR_EXTREMAL` times its tolerance) and the route kept returned a different one (lambda(0) or
+    t_f apart by more than 1e-6 relative): both, so that the change of answer is said (issue 20)."""
+    tol = first.extra.get("tolerance", {}).get("tolerance")
+    if first.converged or not returned.converged or tol is None or not first.residual_norm <= NEAR_EXTREMAL * tol:
+        return None
+    if _same(first, returned):
+        return None
+    return {"route": returned.extra.get("route"), "guess_newton": _point(first), "returned": _point(returned)}
+
+
+def left_guess_text(left: Mapping[str, Any]) -> str:
+    """One line saying that the route kept left the extremal the guess leads to."""
+    g, r = left["guess_newton"], left["returned"]
+
+    def vec(v: Sequence[float]) -> str:
+        return "[" + ", ".join(f"{x:.8g}" for x in v) + "]"
+
+    return (f"note: route {left['route']} returned another extremal than the one the guess leads to: Newton from "
+            f"the guess stopped at |S| = {g['residual_norm']:.2e} near cost {g['cost']:.10g}, t_f = {g['tf']:.10g}, "
+            f"lambda(0) = {vec(g['costate0'])}; returned: cost {r['cost']:.10g}, t_f = {r['tf']:.10g}, "
+            f"lambda(0) = {vec(r['costate0'])}")

@@ -42,6 +42,8 @@ Fun = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 GLOBALIZATIONS = ("line-search", "trust-region", "none")
 #: the default residual tolerance of shooting (|S| <= tol): the one place this default is written
 RESIDUAL_TOL = 1e-10
+#: the largest residual tolerance a solve accepts (a larger |S| does not make an extremal)
+MAX_TOL = 1e-3
 
 
 @dataclass(frozen=True)
