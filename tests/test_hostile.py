@@ -288,6 +288,7 @@ def test_a_deeply_nested_guess_is_one_line(command, kind, tmp_path, capsys, no_c
     ("\xff\xfe", "invalid JSON"),
     ("[1, 2]", "not a JSON object"),
     ('{"costate0": [1, 2, 3, 4, 5, 6], "tf": 1e400}', "'tf'"),
+    ('{"costate0": [1, 2, 3, 4, 5, 6], "tf": ' + "9" * 401 + "}", "'tf' must be a finite number"),
     ('{"costate0": ' + "[" + ", ".join(["1"] * 6) + "], \"tf\": -1}", "'tf' must be > 0"),
 ])
 def test_bad_guess_contents(content, message, tmp_path, capsys, no_compute):
@@ -330,6 +331,7 @@ MODELS = {
                        "not a state, control or parameter"),
     "a parameter condition": (_statement(parameters="{a: -1.0}", conditions="[(a > 0, 'the gain a must be > 0')]"),
                               "the gain a must be > 0"),
+    "a sign of the state": (_statement(dynamics="(x2, a * u - sp.sign(x1))"), "H is not differentiable in x1"),
 }
 MODEL_COMMANDS = {
     "solve": ["solve"],

@@ -856,3 +856,23 @@ def test_file_outputs_refuse_dash_and_a_trailing_separator(path, message, tmp_pa
     (tmp_path / "out").mkdir()
     with pytest.raises(InputError, match=message):
         check_output(path, "--json", kind="json")
+
+
+def test_an_atomic_write_goes_through_a_symbolic_link(tmp_path):
+    """--json onto a symlink used to replace the link by a file; now the link stays and its target
+    is replaced (a chain of links resolved, a dangling link's target created)."""
+    target = tmp_path / "real" / "out.json"
+    target.parent.mkdir()
+    target.write_text("old\n")
+    link, chain, dangling = tmp_path / "link.json", tmp_path / "chain.json", tmp_path / "dangling.json"
+    link.symlink_to(target)
+    chain.symlink_to(link)
+    dangling.symlink_to(tmp_path / "real" / "new.json")
+    io_files.write_json(chain, {"a": 1})
+    assert chain.is_symlink() and link.is_symlink() and json.loads(target.read_text()) == {"a": 1}
+    with io_files.atomic_output(link) as tmp:
+        tmp.write_text("figure")
+    assert link.is_symlink() and target.read_text() == "figure"
+    io_files.write_text(dangling, "made\n")
+    assert dangling.is_symlink() and (tmp_path / "real" / "new.json").read_text() == "made\n"
+    assert sorted(p.name for p in (tmp_path / "real").iterdir()) == ["new.json", "out.json"]   # no temporaries

@@ -114,9 +114,18 @@ def _sync_directory(directory: Path) -> None:
         os.close(fd)
 
 
+def _through_links(path: PathLike) -> Path:
+    """The file a write to ``path`` replaces: ``path`` itself, or where its symbolic link points
+    (a chain resolved, a dangling link's target created) -- the rename of an atomic write must
+    not replace the link by a file."""
+    p = Path(path)
+    return Path(os.path.realpath(p)) if p.is_symlink() else p
+
+
 def _write_bytes(path: PathLike, data: bytes) -> None:
-    """Write `data` to `path` atomically (temporary file, fsync, `os.replace`)."""
-    target = Path(path)
+    """Write `data` to `path` atomically (temporary file, fsync, `os.replace`), through a
+    symbolic link onto its target."""
+    target = _through_links(path)
     tmp = _temporary_name(target)
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
@@ -164,7 +173,7 @@ def atomic_output(path: PathLike) -> Iterator[Path]:
     removed and the exception propagates (an `OSError` as `OutputError`), leaving any previous
     `path` unchanged.  A block that writes nothing raises `OutputError`.
     """
-    target = Path(path)
+    target = _through_links(path)
     tmp = _temporary_name(target, target.suffix)
     try:
         yield tmp

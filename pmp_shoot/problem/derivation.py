@@ -87,6 +87,11 @@ class Derivation:
         self.smooth_hamiltonian = expand(drift - self.smooth_lagrange)
         self.state_equations = tuple(problem.dynamics)
         self.costate_equations = tuple(_costate(-sp.diff(self.smooth_hamiltonian, xk)) for xk in self.x)
+        rough = [xk for xk, e in zip(self.x, self.costate_equations) if e.has(sp.DiracDelta)]
+        if rough:
+            raise ProblemError(f"{problem.name}: H is not differentiable in {rough[0]} (dH/d{rough[0]} holds a "
+                               "Dirac delta: a sign, Heaviside or step of the state in the dynamics or the cost); "
+                               "the costate equations need smooth functions of the state")
         #: d2H/du2 of the smooth controls where it depends on y (checked along extremals), else None
         self.legendre_hessian: sp.Matrix | None = None
         self.laws = self._control_laws()
