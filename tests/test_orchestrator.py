@@ -116,7 +116,8 @@ def test_the_command_line_and_the_api_give_the_same_extremal(name, tmp_path, cap
     """``pmp-shoot solve --model NAME --json OUT`` and ``pmp_shoot.solve(PROBLEM)`` (no guess
     either way): converged both, lambda(0) and t_f to 1e-10, the same route; every route recorded
     in the one format.  harmonic_lq (T = 4 > pi: no minimum, its transcription diverges) fails
-    both ways, for the same reason."""
+    both ways, for the same reason, and so does fuller (its optimal control chatters: a finite-switch
+    extremal is not called converged)."""
     import pmp_shoot
     from pmp_shoot.cli import main
     from pmp_shoot.models import load_problem
@@ -132,8 +133,10 @@ def test_the_command_line_and_the_api_give_the_same_extremal(name, tmp_path, cap
         assert ROUTE_KEYS <= set(r), r
     for r in (d["extra"].get("warm_start") or {}).get("routes", []):
         assert ROUTE_KEYS <= set(r), r
-    if name == "harmonic_lq":
+    if name in ("harmonic_lq", "fuller"):
         assert code == 1 and not d["converged"] and ext.reason == d["reason"]
+        if name == "fuller":
+            assert "chattering" in d["reason"] and d["extra"]["chattering"]
         return
     assert code == 0 and d["converged"], d["reason"]
     assert np.max(np.abs(np.array(ext.costate0) - np.array(d["costate0"]))) < 1e-10

@@ -22,7 +22,7 @@ SHIPPED = ("underwater_vehicle", "double_integrator", "double_integrator_energy"
            "turnpike", "lunar_landing", "lq_terminal", "saturated_energy", "harmonic_lq", "singular_tracking",
            "bratu", "l1_double_integrator", "ball_min_time", "time_varying_gain", "fuel_transfer",
            "bryson_boundary_arc", "bryson_touch_point", "velocity_limited_min_time",
-           "mixed_constraint_regulator", "goddard_max_speed")
+           "mixed_constraint_regulator", "goddard_max_speed", "fuller")
 #: the problem a command states without --model (its declared flags are the command line's defaults)
 DEFAULT = "underwater_vehicle"
 _LOADED: dict[str, Problem] = {}
