@@ -876,3 +876,32 @@ def test_an_atomic_write_goes_through_a_symbolic_link(tmp_path):
     io_files.write_text(dangling, "made\n")
     assert dangling.is_symlink() and (tmp_path / "real" / "new.json").read_text() == "made\n"
     assert sorted(p.name for p in (tmp_path / "real").iterdir()) == ["new.json", "out.json"]   # no temporaries
+
+
+def test_two_runs_never_write_one_directory_at_once(tmp_path):
+    """Two ``continue --resume`` at once used to double every point; now the second is refused
+    while the first holds the directory's lock, and accepted once it is gone."""
+    import subprocess
+    import sys
+    import textwrap
+
+    from pmp_shoot.io import RunDirectory
+
+    d = tmp_path / "run"        # made and held by another process (a process holds what it prepared until it exits)
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import sys, time
+        from pmp_shoot.io import RunDirectory
+        RunDirectory({str(d)!r}, {{"a": 1}}, files=("path.jsonl",), resume=False, overwrite=False).prepare()
+        print("holding", flush=True)
+        time.sleep(60)
+    """)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "holding"
+        for resume, overwrite in ((True, False), (False, True)):
+            with pytest.raises(ResumeError, match="in use by another pmp-shoot run"):
+                RunDirectory(d, {"a": 1}, files=("path.jsonl",), resume=resume, overwrite=overwrite).prepare()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert RunDirectory(d, {"a": 1}, files=("path.jsonl",), resume=True, overwrite=False).prepare() == d
+    assert sorted(p.name for p in d.iterdir()) == ["run.json"]          # the lock leaves no file

@@ -193,6 +193,36 @@ def _names(names: list[str], limit: int = 3) -> str:
     return f"{', '.join(names[:limit])} and {len(names) - limit} more"
 
 
+#: the run directories this process holds the lock of (their real paths -> the open descriptor)
+_HELD: dict[str, int] = {}
+
+
+def _lock(directory: Path) -> None:
+    """Hold the lock of the run directory for the rest of the process: an exclusive advisory
+    lock (``flock``) on the directory itself, so that two runs (two ``--resume`` of one run, a
+    resume and an ``--overwrite``) never write one directory at once; ResumeError if another
+    process holds it.  No file is created; the lock goes with the process.  Where ``fcntl`` is
+    missing (not POSIX) nothing is locked."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return
+    key = os.path.realpath(directory)
+    if key in _HELD:
+        return
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError as exc:
+        raise OutputError(f"cannot open {directory} to lock it: {_reason(exc)}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise ResumeError(f"{directory} is in use by another pmp-shoot run (it holds the directory's lock); "
+                          "wait for it to finish or stop it") from None
+    _HELD[key] = fd
+
+
 class RunDirectory:
     """The output directory of a long run, identified by a fingerprint of its settings.
 
@@ -245,7 +275,8 @@ class RunDirectory:
         and the run's `files` (never other files); then ``run.json`` is written atomically.
         A resumed run: ``run.json`` must exist, be intact (schema, SHA-256 of its fingerprint)
         and record the same value for every key of the new fingerprint (compared as JSON
-        stores them), else `ResumeError`; nothing in the directory is modified.
+        stores them), else `ResumeError`; nothing in the directory is modified.  Either way the
+        process then holds the directory's lock (`_lock`): a second run on it is refused.
         """
         if self.resume:
             self._check_resume()
@@ -272,9 +303,11 @@ class RunDirectory:
                 d.mkdir()
             except OSError as exc:
                 raise OutputError(f"cannot create the directory {d}: {_reason(exc)}") from None
+            _lock(d)
         elif not stat.S_ISDIR(st.st_mode):
             raise ResumeError(f"{d} exists and is not a directory")
         else:
+            _lock(d)                   # before looking into it (another run may be writing it)
             try:
                 entries = os.listdir(d)
             except OSError as exc:
@@ -317,6 +350,7 @@ class RunDirectory:
             raise ResumeError(f"nothing to resume in {d}: it does not exist")
         if not d.is_dir():
             raise ResumeError(f"nothing to resume in {d}: it is not a directory")
+        _lock(d)                       # before reading it: one run writes a directory at a time
         run_file = self.run_file
         if not run_file.exists() and not run_file.is_symlink():
             raise ResumeError(f"nothing to resume in {d}: no {RUN_FILE}")
