@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -41,6 +42,16 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
     code = "import sys; from pmp_shoot.cli import main; raise SystemExit(main(sys.argv[1:]))"
     return subprocess.Popen([sys.executable, "-c", code, "atlas", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _started_atlas(out: Path, cells: int, timeout: float = 600.0) -> tuple[subprocess.Popen, Path]:
+    """The lunar atlas started on 2 workers into ``out``, once ``cells`` cells are written."""
+    p = _cli(*LUNAR, "--workers", "2", "--out", str(out), "--quiet")
+    path = out / "cells.jsonl"
+    t0 = time.time()
+    while time.time() - t0 < timeout and not (path.is_file() and len(read_cells(path)) >= cells):
+        time.sleep(0.02)
+    return p, path
 
 
 def _by_key(lines):
@@ -239,11 +250,7 @@ def test_a_local_worker_killed_mid_run_is_retried(lunar, tmp_path):
     """SIGKILL of a pool worker while it computes a cell: the pool is replaced, the cells in
     flight are computed again, the atlas completes with every cell once and the same numbers."""
     out = tmp_path / "killed"
-    p = _cli(*LUNAR, "--workers", "2", "--out", str(out), "--quiet")
-    cells = out / "cells.jsonl"
-    t0 = time.time()
-    while time.time() - t0 < 300 and not (cells.is_file() and len(read_cells(cells)) >= 2):
-        time.sleep(0.02)
+    p, cells = _started_atlas(out, cells=2)
     pids = {int(r["worker"].rsplit(":", 1)[1]) for r in read_cells(cells)}
     time.sleep(0.5)                           # the first admissible cells are being computed
     os.kill(sorted(pids)[0], signal.SIGKILL)
@@ -404,3 +411,55 @@ def test_grids_that_cannot_be_computed_are_refused_before_anything(grid, message
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not out.exists()
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (from /proc: the forkserver and the pool's workers)."""
+    children: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
+                continue
+            children.setdefault(ppid, []).append(int(d.name))
+    out, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            if c not in out:
+                out.add(c)
+                todo.append(c)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_sigterm_stops_the_atlas_and_its_workers(lunar, tmp_path):
+    """SIGTERM to the atlas's own process (not its group) used to leave the workers, the
+    forkserver and the resource tracker running; now it unwinds as Ctrl-C does: exit 143, every
+    process below it gone, the cells written so far intact, and the run resumes to the same lines."""
+    ref = read_cells(lunar[0] / "cells.jsonl")
+    run = tmp_path / "run"
+    p, cells = _started_atlas(run, cells=2)
+    below = _descendants(p.pid)
+    assert below                                   # the workers are running
+    p.send_signal(signal.SIGTERM)
+    _, stderr = p.communicate(timeout=60)
+    assert p.returncode == 143 and "terminated" in stderr and "Traceback" not in stderr
+    t0 = time.time()
+    while time.time() - t0 < 10 and any(_alive(c) for c in below):
+        time.sleep(0.1)
+    assert not [c for c in below if _alive(c)]
+    n = len(read_cells(cells))
+    assert 2 <= n <= len(ref)
+    p = _cli(*LUNAR, "--workers", "2", "--out", str(run), "--resume", "--quiet")
+    p.communicate(timeout=900)
+    got = read_cells(cells)
+    assert len(got) == len(ref) and len(_by_key(got)) == len(got)

@@ -6,7 +6,8 @@ and have one small interface for the atlas's scheduler (`pmp_shoot.atlas.runner`
 - ``submit(task) -> handle``; ``wait(handles, timeout) -> (done, pending)`` (returns when at least
   one task is done or the timeout passed); ``outcome(handle) -> (record | None, error | None,
   lost)`` -- ``lost`` tells that the worker computing the task died (the task is retried, not
-  failed); ``close()``; ``workers`` (how many tasks run at once) and ``kind``.
+  failed); ``close()``; ``abort()`` (an interrupt: stop the workers now); ``workers`` (how many
+  tasks run at once) and ``kind``.
 
 `LocalExecutor` is `concurrent.futures.ProcessPoolExecutor` in a ``forkserver`` (or ``spawn``)
 context -- numba and ``fork`` do not mix -- with single-threaded BLAS in the workers (the
@@ -59,16 +60,20 @@ class LocalExecutor:
         for k, v in WORKER_ENVIRONMENT.items():      # inherited by the workers when they start
             os.environ.setdefault(k, v)
         self._pool = self._new_pool()
+        self._started: dict[int, Any] = {}
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=_context())
 
     def submit(self, task: Task) -> cf.Future:
         try:
-            return self._pool.submit(self.function, dict(task))
+            future = self._pool.submit(self.function, dict(task))
         except BrokenProcessPool:
             self.restart()
-            return self._pool.submit(self.function, dict(task))
+            future = self._pool.submit(self.function, dict(task))
+        # the pool starts its workers on submit: kept, so that `abort` can stop them even after a shutdown
+        self._started.update(getattr(self._pool, "_processes", None) or {})
+        return future
 
     def wait(self, handles: Iterable[cf.Future], timeout: float | None) -> tuple[set, set]:
         done, pending = cf.wait(list(handles), timeout=timeout, return_when=cf.FIRST_COMPLETED)
@@ -88,6 +93,23 @@ class LocalExecutor:
 
     def close(self, wait: bool = True) -> None:
         self._pool.shutdown(wait=wait, cancel_futures=True)
+
+    def abort(self) -> None:
+        """Stop now (an interrupt): the workers terminated in the middle of their cells (those
+        cells are not written: a resume computes them), then the pool shut down."""
+        self._started.update(getattr(self._pool, "_processes", None) or {})
+        for proc in self._started.values():          # the worker processes this executor started
+            try:
+                if proc.is_alive():
+                    proc.terminate()
+            except (OSError, AttributeError, ValueError):
+                pass
+        for proc in self._started.values():
+            try:
+                proc.join(5.0)
+            except (OSError, AttributeError, ValueError, AssertionError):
+                pass
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
     def describe(self) -> str:
         return f"{self.workers} local worker process{'es' if self.workers != 1 else ''}"
@@ -146,6 +168,10 @@ class DaskExecutor:
         self.restarts += 1
 
     def close(self, wait: bool = True) -> None:
+        self.client.close()
+
+    def abort(self) -> None:
+        """Stop now (an interrupt): the client closed (the scheduler drops its tasks)."""
         self.client.close()
 
     def describe(self) -> str:

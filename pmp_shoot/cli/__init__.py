@@ -20,7 +20,15 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from .exits import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK
+from .exits import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+)
 
 #: subcommand modules of pmp_shoot.cli; each has ``add_parser(subparsers)`` and ``run(args)``
 COMMANDS = ("solve", "transcribe", "verify", "continue_", "atlas")
@@ -101,6 +109,24 @@ def help_markdown(width: int = 100) -> str:
     return "\n".join(out)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the process is, so that it unwinds as a Ctrl-C does: workers
+    stopped, temporary files removed, results already written kept (exit 143)."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated()
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM handled as an interrupt (`Terminated`) in the main thread of the process."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _raise_terminated)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     if args_list[:1] == ["--markdown"]:
@@ -116,6 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from ..flow import compiled
 
     compiled.announce = lambda line: sys.stderr.write(f"pmp-shoot: {line}\n")
+    _terminate_as_interrupt()
     if not args_list or (args_list[0].startswith("-") and args_list[0] not in ("-h", "--help")):
         args_list = ["solve", *args_list]
     try:
@@ -132,6 +159,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except PmpError as exc:
         sys.stderr.write(f"pmp-shoot: failed: {exc}\n")
         return EXIT_FAILED
+    except Terminated:
+        sys.stderr.write("pmp-shoot: terminated\n")
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         sys.stderr.write("pmp-shoot: interrupted\n")
         return EXIT_INTERRUPTED

@@ -314,9 +314,12 @@ def run(args: argparse.Namespace) -> int:
               f"({', '.join(a.name for a in atlas.grid.axes)}) on {executor.describe()}", file=sys.stderr)
     try:
         res = atlas.run(executor, progress=progress, records=records)
-    finally:
+    except KeyboardInterrupt:              # Ctrl-C or SIGTERM: no worker is left running
         progress.close()
-        executor.close()
+        executor.abort()
+        raise
+    progress.close()
+    executor.close()
     report(res, atlas)
     if args.plot:
         from ..plots.atlas import plot_atlas  # matplotlib: imported only when a figure is asked for

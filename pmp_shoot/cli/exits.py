@@ -14,3 +14,5 @@ EXIT_FAILED = 3
 EXIT_INTERNAL = 4
 #: interrupted (Ctrl-C)
 EXIT_INTERRUPTED = 130
+#: terminated (SIGTERM): 128 + 15, as a shell reports it
+EXIT_TERMINATED = 143
