@@ -80,3 +80,25 @@ def test_eps_min_above_the_start_gives_the_start_member_only():
     _, _, fl, sh, z = _lunar_start()
     sol = solve_singular(fl, "u", sh, z, 5e-2, continuation=eps_continuation(), nodes=lambda eps: 8)
     assert sol.converged and len(sol.members) == 1 and sol.eps == sh.eps
+
+
+def test_a_large_multiple_shooting_system_takes_sparse_newton_steps():
+    """solve(nodes=999) of a 2-state problem (4000 unknowns) used to run dense trust-region steps
+    (O(n^3) each: no answer in 300 s); above LARGE_SYSTEM unknowns Newton solves its steps with a
+    sparse LU of the block-bidiagonal Jacobian.  The answer is the closed form lambda(0) = (12, 6)."""
+    from pmp_shoot import solve
+    from pmp_shoot.models.double_integrator_energy import PROBLEM as DI
+    from pmp_shoot.shooting.newton import LARGE_SYSTEM, NewtonOptions, newton
+
+    ext = solve(DI, {"costate0": [11.0, 5.0], "tf": 1.0}, nodes=999, strategy="newton")
+    assert ext.converged and ext.nodes == 999
+    np.testing.assert_allclose(ext.costate0, [12.0, 6.0], rtol=1e-10)
+    n = LARGE_SYSTEM + 10                          # x_k - x_{k-1} = 1, x_0 = 0: x_k = k (bidiagonal)
+
+    def fun(z):
+        J = np.eye(n) - np.eye(n, k=-1)
+        return J @ z - 1.0, J
+
+    rep = newton(fun, np.zeros(n), NewtonOptions(globalization="trust-region"))
+    assert rep.converged and "sparse LU" in rep.method
+    np.testing.assert_allclose(rep.z, np.arange(1, n + 1), rtol=1e-12)

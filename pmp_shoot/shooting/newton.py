@@ -25,6 +25,7 @@ systems).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -44,6 +45,10 @@ GLOBALIZATIONS = ("line-search", "trust-region", "none")
 RESIDUAL_TOL = 1e-10
 #: the largest residual tolerance a solve accepts (a larger |S| does not make an extremal)
 MAX_TOL = 1e-3
+#: above this many unknowns a dense trust-region step (O(n^3)) gives way to Newton with a sparse LU
+#: (the multiple-shooting Jacobian is block-bidiagonal): 999 segments of a 2-state problem, 4000
+#: unknowns, took minutes per dense step
+LARGE_SYSTEM = 800
 
 
 @dataclass(frozen=True)
@@ -138,9 +143,10 @@ def _step(J, r: np.ndarray, sparse: bool) -> np.ndarray:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if sparse:
+            import scipy.sparse as sps
             import scipy.sparse.linalg as spla  # optional heavy import: only large systems
 
-            return spla.spsolve(J.tocsc() if hasattr(J, "tocsc") else J, r)
+            return spla.spsolve(J.tocsc() if hasattr(J, "tocsc") else sps.csc_matrix(J), r)
         if J.shape[0] == J.shape[1]:
             try:
                 return scipy.linalg.solve(J, r, check_finite=False)
@@ -170,6 +176,9 @@ def newton(fun: Fun, z0: np.ndarray, options: NewtonOptions | None = None) -> Ne
     iterations = 0
     why = ""
     method = opt.globalization
+    if nz > LARGE_SYSTEM and m == nz and (opt.globalization == "trust-region" or opt.fallback):
+        opt = dataclasses.replace(opt, globalization="line-search", sparse=True, fallback=False)
+        method = f"line-search (sparse LU: {nz} unknowns)"
     if best > opt.tolerance(z):
         if opt.globalization == "trust-region":
             z, it, why = _least_squares(f, z, opt, opt.trust_method)
