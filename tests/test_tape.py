@@ -106,3 +106,19 @@ def test_what_the_tape_cannot_express_stays_python(every_kernel_a_tape):
 def test_small_kernels_stay_python():
     assert tape.tape([("out[0]", (y0 + y1).xreplace(MAPPING))], ["y", "out"]) is None
     assert math.isfinite(tape.MIN_OPS) and tape.MIN_OPS > 0
+
+
+def test_the_singular_analysis_zero_test_is_sound():
+    """A coefficient is called nonzero without sympy's simplify only when a random point shows a
+    value far from 0 (`pmp_shoot.problem.singular._simplified`); a trigonometric identity that
+    vanishes is still found to be 0 (by simplify), and what is not 0 stays its expansion."""
+    from pmp_shoot.problem import singular
+
+    a, b = sp.symbols("a b", real=True)
+    identity = sp.sin(a + b) ** 2 + sp.cos(a + b) ** 2 - 1
+    assert not singular._clearly_nonzero(sp.expand(identity))
+    assert singular._simplified(identity) == 0
+    assert singular._simplified(sp.sin(a) * sp.cos(b) - sp.cos(a) * sp.sin(b) - sp.sin(a - b)) == 0
+    nonzero = a * b + sp.cos(a) ** 2
+    assert singular._clearly_nonzero(nonzero) and singular._simplified(nonzero) == sp.expand(nonzero)
+    assert singular._simplified(sp.Integer(0)) == 0

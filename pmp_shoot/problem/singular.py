@@ -36,6 +36,8 @@ the compiled kernels read it from one extra slot at the end of the parameter vec
 
 from __future__ import annotations
 
+import math
+import random
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -89,12 +91,42 @@ class SingularArc:
         return sp.sympify(expr).xreplace({self.derivation.u[self.control]: self.control_law})
 
 
+def _clearly_nonzero(e: sp.Expr, points: int = 3) -> bool:
+    """True when the expanded ``e`` is far from 0 at one of a few random points (every symbol,
+    parameters included, drawn in [-1.5, -0.5] U [0.5, 1.5]): a value that is large against the
+    sum of its terms' magnitudes proves that ``e`` is not identically 0.  False decides nothing (a
+    domain error, or cancellation: then sympy decides)."""
+    free = sorted(e.free_symbols, key=str)
+    terms = sp.Add.make_args(e)
+    try:
+        fn = sp.lambdify(free, list(terms), modules="math")
+    except Exception:  # noqa: BLE001 - a function lambdify cannot print: sympy decides
+        return False
+    rng = random.Random(20261222)
+    for _ in range(points):
+        point = [rng.choice((-1.0, 1.0)) * rng.uniform(0.5, 1.5) for _ in free]
+        try:
+            vals = [complex(v) for v in fn(*point)]
+        except (ValueError, ZeroDivisionError, OverflowError, TypeError):
+            continue
+        if any(v.imag for v in vals) or not all(math.isfinite(v.real) for v in vals):
+            continue
+        total = sum(v.real for v in vals)
+        if abs(total) > 1e-6 * sum(abs(v.real) for v in vals):
+            return True
+    return False
+
+
 def _simplified(e: sp.Expr) -> sp.Expr:
     """``e`` simplified -- 0 as soon as its expansion is 0 (the zero coefficients of the lower
-    derivatives of phi are most of the analysis; sympy's simplify of each took seconds for the
-    vehicle), and expanded where simplify's form splits exp(a + b) (`pmp_shoot.problem.algebra`)."""
+    derivatives of phi are most of the analysis), the expansion itself when a random point shows
+    it is not 0 (sympy's simplify of the vehicle's coefficient B of u3 took 2 s and only shortened
+    it), and expanded where simplify's form splits exp(a + b)
+    (`pmp_shoot.problem.algebra`)."""
     x = expand(e)
     if x == 0:
+        return x
+    if _clearly_nonzero(x):
         return x
     s = sp.simplify(e)
     return x if s.has(sp.exp) else s
