@@ -905,3 +905,15 @@ def test_two_runs_never_write_one_directory_at_once(tmp_path):
         holder.wait()
     assert RunDirectory(d, {"a": 1}, files=("path.jsonl",), resume=True, overwrite=False).prepare() == d
     assert sorted(p.name for p in d.iterdir()) == ["run.json"]          # the lock leaves no file
+
+
+def test_a_run_file_that_is_a_device_is_not_read(tmp_path):
+    """path.jsonl linked to /dev/zero made a resume read past 4 GB; now it is refused in one line."""
+    link = tmp_path / "path.jsonl"
+    link.symlink_to("/dev/zero")
+    with pytest.raises(ResumeError, match="not a regular file"):
+        JsonlStore(link).read()
+    (tmp_path / "dir.jsonl").mkdir()
+    with pytest.raises(ResumeError, match="not a regular file"):
+        JsonlStore(tmp_path / "dir.jsonl").read()
+    assert JsonlStore(tmp_path / "missing.jsonl").read() == []

@@ -113,6 +113,14 @@ class JsonlStore:
         """
         self.torn = False
         try:
+            mode = os.stat(self.path).st_mode
+        except FileNotFoundError:
+            return []
+        except OSError as exc:
+            raise ResumeError(f"cannot read {self.path}: {_reason(exc)}") from None
+        if not stat.S_ISREG(mode):      # a device (/dev/zero: endless), a pipe, a directory: never read
+            raise ResumeError(f"cannot read {self.path}: not a regular file")
+        try:
             data = self.path.read_bytes()
         except FileNotFoundError:
             return []
