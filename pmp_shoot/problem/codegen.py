@@ -94,11 +94,14 @@ def straight_line(name: str, args: str, assignments: list[tuple[str, sp.Expr]], 
     if code is None:
         text = body(assignments, mapping) if assignments else ""
         return "", text + (f"    return {returns}\n" if returns else "")
-    intr = f"_tape_{name}"
-    prelude = (f"_TAPE_{name} = {code!r}\n\n\n@intrinsic\ndef {intr}(typingctx, {args}):\n"
-               f"    return _tape.typed(_TAPE_{name}, {returns is not None}, {args})\n\n\n")
-    call = f"{intr}({args})"
-    return prelude, f"    return {call}\n" if returns else f"    {call}\n"
+    call = f"_tape_{name}({args})"
+    return tape_prelude(name, args, code, returns is not None), f"    return {call}\n" if returns else f"    {call}\n"
+
+
+def tape_prelude(name: str, args: str, code: tuple, returns: bool) -> str:
+    """The module-level tape ``_TAPE_<name>`` and its intrinsic ``_tape_<name>(args)``."""
+    return (f"_TAPE_{name} = {code!r}\n\n\n@intrinsic\ndef _tape_{name}(typingctx, {args}):\n"
+            f"    return _tape.typed(_TAPE_{name}, {returns}, {args})\n\n\n")
 
 
 def function(name: str, args: str, assignments: list[tuple[str, sp.Expr]], mapping: dict,
@@ -242,9 +245,7 @@ def _field_jac_apply(J: sp.Matrix, mp: dict) -> str:
     code = tape.tape([(tg, sp.sympify(e).xreplace(mp)) for tg, e in assignments], [a.strip() for a in args.split(",")],
                      variational=("z", "ncol", "out", ny, rows))
     if code is not None:
-        return (f"_TAPE_field_jac_apply = {code!r}\n\n\n@intrinsic\ndef _tape_field_jac_apply(typingctx, {args}):\n"
-                f"    return _tape.typed(_TAPE_field_jac_apply, False, {args})\n\n\n"
-                + text + f"    _tape_field_jac_apply({args})\n\n\n")
+        return tape_prelude("field_jac_apply", args, code, False) + text + f"    _tape_field_jac_apply({args})\n\n\n"
     text += body(assignments, mp)
     text += "    for c in range(ncol):\n"
     for i in range(ny):

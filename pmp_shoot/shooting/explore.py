@@ -78,8 +78,7 @@ def explore(flow: HamiltonianFlow, found: Extremal, *, starts: int = EXPLORE_STA
 
 
 def _entry(ext: Extremal, source: str, kept: bool) -> dict:
-    return {"cost": float(ext.cost), "tf": float(ext.tf), "costate0": [float(v) for v in ext.costate0],
-            "source": source, "kept": kept}
+    return {**_point(ext), "source": source, "kept": kept}
 
 
 def cheapest(flow: HamiltonianFlow, found: Extremal, source: str, *, tol: float | None = None,
